@@ -26,8 +26,21 @@ def robots_dir() -> Path:
 
 
 def _data_package(name: str) -> Path:
-    # Data folders are namespace packages (no __init__.py); ask the import system where it
-    # mapped them (the source tree in an editable install, site-packages otherwise).
-    spec = importlib.util.find_spec(name)
-    assert spec is not None and spec.submodule_search_locations, name
-    return Path(next(iter(spec.submodule_search_locations)))
+    # Installed, the data folders are namespace packages inside taskdsl (no __init__.py):
+    # ask the import system where they are. Run from a source checkout (the checkout's
+    # taskdsl/ shadowing the installed mapping), they are the top-level folders beside it.
+    try:
+        spec = importlib.util.find_spec(name)
+    except ImportError:
+        spec = None
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return Path(__file__).resolve().parent.parent / {"taskdsl._codegen": "codegen", "taskdsl._sim": "sim"}[name]
+
+
+def cache_dir() -> Path:
+    """Per-user cache of build products that outlive one compile ($TASKDSL_CACHE overrides)."""
+    import os
+
+    root = os.environ.get("TASKDSL_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "taskdsl")
+    return Path(root)

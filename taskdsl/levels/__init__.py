@@ -1,0 +1,14 @@
+"""Stage 4: priority levels and joint safety bounds, as one symbolic problem function."""
+
+from taskdsl.levels.bounds import joint_velocity_bounds
+from taskdsl.levels.hierarchy import (
+    PROBLEM_INPUTS,
+    PROBLEM_OUTPUTS,
+    RHO_MIN,
+    Hierarchy,
+    LevelLayout,
+    TaskLayout,
+    lower_hierarchy,
+)
+
+__all__ = ["PROBLEM_INPUTS", "PROBLEM_OUTPUTS", "RHO_MIN", "Hierarchy", "LevelLayout", "TaskLayout", "joint_velocity_bounds", "lower_hierarchy"]

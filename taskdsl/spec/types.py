@@ -8,6 +8,7 @@ of length 1 means "the same value for every row/joint".
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -31,27 +32,79 @@ Vector = tuple[float, ...]
 Matrix = tuple[tuple[float, ...], ...]
 
 
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _as_list(value: Any) -> Any:
+    # numpy arrays (and anything with tolist) become plain lists; other values pass through.
+    return value.tolist() if hasattr(value, "tolist") and not _is_real(value) else value
+
+
+def as_vector(value: Any) -> Any:
+    """Normalize a vector field: a number -> 1-tuple, a list/array -> tuple of floats.
+
+    ``None`` and strings (``"initial"``) pass through; values that are not numbers are
+    kept as they are so that :func:`taskdsl.spec.check.check_spec` can report them.
+    """
+    value = _as_list(value)
+    if _is_real(value):
+        return (float(value),)
+    if isinstance(value, (list, tuple)):
+        return tuple(float(item) if _is_real(item) else item for item in value)
+    return value
+
+
+def as_matrix_or_vector(value: Any) -> Any:
+    """Normalize a field that takes a scalar, a vector or a matrix (nested sequences)."""
+    value = _as_list(value)
+    if isinstance(value, (list, tuple)) and value and all(isinstance(row, (list, tuple)) for row in value):
+        return tuple(as_vector(row) for row in value)
+    return as_vector(value)
+
+
+class _Located:
+    """Mixin of the spec records: where a key's value came from in the spec file."""
+
+    loc: Location | None
+    field_locs: dict[str, Location]
+
+    def where(self, key: str) -> Location | None:
+        """Location of one key's value (falls back to the record's own location)."""
+        return self.field_locs.get(key, self.loc)
+
+
 @dataclass(frozen=True)
-class RobotSpec:
+class RobotSpec(_Located):
     """A built-in model (``builtin='lwr4'``) or a URDF file (absolute, or relative to the spec file)."""
 
     builtin: str | None = "lwr4"
     urdf: str | None = None
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # A URDF replaces the built-in model: RobotSpec(urdf=...) means the same as in YAML.
+        if self.urdf is not None:
+            object.__setattr__(self, "builtin", None)
 
 
 @dataclass(frozen=True)
-class ControllerSpec:
+class ControllerSpec(_Located):
     rate: float = 500.0  # Hz; control period T = 1 / rate
     stiffness: Vector = (200.0,)  # K, Nm/rad (diagonal)
     regularization: float = 0.01  # rho
     strategy: str = "cascade"
     solver: str = "daqp"
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "stiffness", as_vector(self.stiffness))
 
 
 @dataclass(frozen=True)
-class LimitsSpec:
+class LimitsSpec(_Located):
     """Joint safety limits. ``None`` means: take the robot model's value."""
 
     position: tuple[Vector, Vector] | None = None  # (lower, upper), rad
@@ -59,10 +112,19 @@ class LimitsSpec:
     acceleration: Vector | None = None  # rad/s^2 (symmetric)
     torque: Vector | None = None  # Nm (symmetric)
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        position = _as_list(self.position)
+        if isinstance(position, (list, tuple)) and len(position) == 2:
+            position = (as_vector(position[0]), as_vector(position[1]))
+        object.__setattr__(self, "position", position)
+        for key in ("velocity", "acceleration", "torque"):
+            object.__setattr__(self, key, as_vector(getattr(self, key)))
 
 
 @dataclass(frozen=True)
-class TaskSpec:
+class TaskSpec(_Located):
     """One task: sigma(q_v) kept within [min, max] with convergence gain Lambda at a priority.
 
     Attributes:
@@ -94,13 +156,53 @@ class TaskSpec:
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
-    def where(self, key: str) -> Location | None:
-        """Location of one key of this task (falls back to the task's own location)."""
-        return self.field_locs.get(key, self.loc)
+    def __post_init__(self) -> None:
+        # Python users may pass plain numbers, lists or numpy arrays; store the same
+        # tuples the YAML loader produces so that a Python spec equals its YAML twin.
+        for key in ("target", "min", "max"):
+            object.__setattr__(self, key, as_vector(getattr(self, key)))
+        gain = as_matrix_or_vector(self.gain)
+        object.__setattr__(self, "gain", float(self.gain) if _is_real(self.gain) else gain)
+        subspace = _as_list(self.subspace)
+        if isinstance(subspace, str):
+            subspace = (subspace,)
+        if isinstance(subspace, (list, tuple)):
+            if all(isinstance(row, str) for row in subspace):
+                subspace = tuple(subspace)
+            else:
+                subspace = as_matrix_or_vector(subspace)
+        object.__setattr__(self, "subspace", subspace)
+
+    @property
+    def full_rows(self) -> tuple[str, ...] | None:
+        """Row names of the full task space (``None`` for joint and expression tasks: robot-dependent)."""
+        return ROW_NAMES.get(self.type)
+
+    @property
+    def subspace_is_matrix(self) -> bool:
+        """True if ``subspace`` is an explicit matrix (rows of numbers), not row names."""
+        return bool(self.subspace) and not isinstance(self.subspace[0], str)
+
+    @property
+    def dimension(self) -> int | None:
+        """Number of task rows after the subspace, if known without the robot model."""
+        if self.subspace is not None:
+            return len(self.subspace)
+        rows = self.full_rows
+        return len(rows) if rows is not None else None
+
+    def bounds(self) -> tuple[Vector | str | None, Vector | str | None]:
+        """``(min, max)`` of the task: ``(target, target)`` for an equality task.
+
+        Either side may be ``None`` (unbounded) or ``"initial"`` (the value at the start).
+        """
+        if self.target is not None:
+            return self.target, self.target
+        return self.min, self.max
 
 
 @dataclass(frozen=True)
-class ObstacleSpec:
+class ObstacleSpec(_Located):
     """A static obstacle of the simulation scene."""
 
     name: str
@@ -110,10 +212,15 @@ class ObstacleSpec:
     normal: Vector = (0.0, 0.0, 1.0)  # plane normal (world)
     friction: float = 0.5
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("position", "size", "normal"):
+            object.__setattr__(self, key, as_vector(getattr(self, key)))
 
 
 @dataclass(frozen=True)
-class ToolSpec:
+class ToolSpec(_Located):
     """Tool geometry fixed to a robot frame (the contact point of force tasks)."""
 
     frame: str = "tool"
@@ -121,10 +228,15 @@ class ToolSpec:
     size: Vector = (0.02,)  # sphere: radius; box: half extents; cylinder: radius, half length
     offset: Vector = (0.0, 0.0, 0.0)  # m, in the frame
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("size", "offset"):
+            object.__setattr__(self, key, as_vector(getattr(self, key)))
 
 
 @dataclass(frozen=True)
-class DisturbanceSpec:
+class DisturbanceSpec(_Located):
     """An external force (N, world) and torque (Nm) on a robot body during [start, end] s."""
 
     body: str
@@ -133,10 +245,15 @@ class DisturbanceSpec:
     start: float = 0.0
     end: float = 1.0
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("force", "torque"):
+            object.__setattr__(self, key, as_vector(getattr(self, key)))
 
 
 @dataclass(frozen=True)
-class SceneSpec:
+class SceneSpec(_Located):
     """The simulation scene; only ``taskdsl sim`` reads it."""
 
     initial: Vector | None = None  # q at t = 0 (rad); None: all zeros
@@ -146,10 +263,16 @@ class SceneSpec:
     obstacles: tuple[ObstacleSpec, ...] = ()
     disturbances: tuple[DisturbanceSpec, ...] = ()
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "initial", as_vector(self.initial))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "disturbances", tuple(self.disturbances))
 
 
 @dataclass(frozen=True)
-class Spec:
+class Spec(_Located):
     """A complete task specification."""
 
     name: str
@@ -161,6 +284,10 @@ class Spec:
     version: int = FORMAT_VERSION
     source: str | None = field(default=None, compare=False)  # path of the spec file, if any
     loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tasks", tuple(self.tasks))
 
     @property
     def base_dir(self) -> str:

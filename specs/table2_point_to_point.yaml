@@ -1,0 +1,37 @@
+# Lutscher & Cheng, Table 2: point-to-point motion with a contact-force inequality.
+# The tool moves towards a target behind a wall (the box face at x = 0.7 m); the force
+# task (priority 1) keeps the contact force fx within [5, 10] N while the orientation,
+# position and posture tasks follow at lower priorities. Joint torques limited to 15 Nm.
+taskdsl: 1
+name: table2_point_to_point
+robot: lwr4
+controller:
+  rate: 500 Hz
+  stiffness: 200 Nm/rad
+  regularization: 0.01
+  strategy: cascade
+limits:
+  position: [-120 deg, 120 deg]
+  velocity: 20 deg/s
+  acceleration: 1000 deg/s^2
+  torque: 15 Nm
+tasks:
+  - name: contact_force
+    priority: 1
+    type: wrench
+    frame: tool
+    subspace: [fx]
+    min: 5 N
+    max: 10 N
+    gain: 100
+  - {name: keep_orientation, priority: 2, type: orientation, frame: tool, target: initial, gain: 3}
+  - {name: reach, priority: 3, type: position, frame: tool, target: [0.8, 0.0, 0.3], gain: 3}
+  - {name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}
+scene:
+  initial: [0, 30 deg, 0, -60 deg, 0, 60 deg, 0]
+  duration: 10 s
+  tool: {frame: tool, type: sphere, size: 0.02}
+  obstacles:
+    # A wall whose face at x = 0.7 m lies between the start and the reach target.
+    - {name: wall, type: box, position: [0.85, 0.0, 0.4], size: [0.15, 0.5, 0.4]}
+  disturbances: []

@@ -1,0 +1,35 @@
+# Lutscher & Cheng, Table 3: holding a cup. The orientation is kept (priority 1), the
+# tool stays inside a box [0.2, 0.5] x [0.2, 0.5] x [0.4, 0.7] m (a position range,
+# priority 2), and otherwise the joints are compliant (zero joint torque, priority 3).
+# A disturbance pushes the tool out of the box for a while; the range task pulls it back.
+taskdsl: 1
+name: table3_cup_holding
+robot: lwr4
+controller:
+  rate: 500 Hz
+  stiffness: 200 Nm/rad
+  regularization: 0.01
+  strategy: cascade
+limits:
+  position: [-120 deg, 120 deg]
+  velocity: 20 deg/s
+  acceleration: 1000 deg/s^2
+  torque: 15 Nm
+tasks:
+  - {name: keep_orientation, priority: 1, type: orientation, frame: tool, target: initial, gain: 3}
+  - name: stay_in_box
+    priority: 2
+    type: position
+    frame: tool
+    min: [0.2, 0.2, 0.4]
+    max: [0.5, 0.5, 0.7]
+    gain: 3
+  - {name: compliance, priority: 3, type: joint_torque, target: 0 Nm, gain: 100}
+scene:
+  initial: [45 deg, 40 deg, 0, -70 deg, 0, 70 deg, 0]
+  duration: 8 s
+  tool: {frame: tool, type: sphere, size: 0.02}
+  obstacles: []
+  disturbances:
+    # Push the hand outwards (+x, +y) from 2 s to 4 s.
+    - {body: link7, force: [15 N, 15 N, 0], torque: [0, 0, 0], start: 2 s, end: 4 s}

@@ -1,0 +1,67 @@
+"""Building the generated C: DAQP compiled once per environment, the controller per spec."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+from taskdsl.errors import CompileError, ToolchainError
+from taskdsl.resources import cache_dir, codegen_dir
+
+CFLAGS = ("-O2", "-fPIC", "-std=c99", "-D_POSIX_C_SOURCE=200112L")
+
+
+def compiler() -> str:
+    """The C compiler: $CC, else cc/gcc/clang found on PATH."""
+    for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if candidate and shutil.which(candidate):
+            return candidate
+    raise ToolchainError("no C compiler found; install one (Debian/Ubuntu: apt-get install gcc) or set CC")
+
+
+def _run(command: list[str], cwd: Path) -> None:
+    result = subprocess.run(command, cwd=cwd, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise CompileError(f"C build failed in {cwd}:\n$ {' '.join(command)}\n{result.stderr[-4000:]}")
+
+
+def daqp_library() -> Path:
+    """A position-independent static DAQP library, built once and cached."""
+    source = codegen_dir() / "third_party" / "daqp"
+    cc = compiler()
+    digest = hashlib.sha256(" ".join((cc, *CFLAGS)).encode())
+    for path in sorted(source.rglob("*.[ch]")):
+        digest.update(path.read_bytes())
+    target = cache_dir() / f"daqp-{digest.hexdigest()[:16]}" / "libdaqp.a"
+    if target.exists():
+        return target
+    target.parent.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent.parent) as scratch:
+        work = Path(scratch)
+        objects = []
+        for c_file in sorted((source / "src").glob("*.c")):
+            obj = work / (c_file.stem + ".o")
+            _run([cc, *CFLAGS, "-I", str(source / "include"), "-c", str(c_file), "-o", str(obj)], work)
+            objects.append(str(obj))
+        _run(["ar", "rcs", str(work / "libdaqp.a"), *objects], work)
+        final = work / "final"
+        final.mkdir()
+        shutil.move(str(work / "libdaqp.a"), final / "libdaqp.a")
+        try:
+            final.rename(target.parent)
+        except OSError:
+            if not target.exists():  # another process may have won the race
+                raise
+    return target
+
+
+def build_library(folder: Path, prefix: str, library: str) -> Path:
+    """Compiles the generated sources in ``folder`` into the shared library ``library``."""
+    cc = compiler()
+    daqp = daqp_library()
+    _run([cc, *CFLAGS, "-shared", "-I", ".", "-I", "daqp/include", "-o", library, f"{prefix}.c", f"{prefix}_problem.c", str(daqp), "-lm"], folder)
+    return folder / library

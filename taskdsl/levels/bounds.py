@@ -1,0 +1,57 @@
+"""Joint safety bounds on qdot_v: the hard, highest-priority level (Lutscher & Cheng, Sec. III-D).
+
+Static torque limits become dynamic position limits of q_v around the measured q:
+
+    q_hat_min = max(q - K^-1 tau_max, q_min),   q_hat_max = min(q + K^-1 tau_max, q_max)
+
+and position, velocity, acceleration and torque limits are shaped into velocity bounds:
+
+    qdot_M = min((q_hat_max - q_v) / T, v_max, sqrt(2 a_max (q_hat_max - q_v)))
+    qdot_m = max((q_hat_min - q_v) / T, -v_max, -sqrt(2 a_max (q_v - q_hat_min)))
+
+(the paper writes q for the virtual position in these bounds; the integrated quantity is
+q_v, so q_v is used). Two additions make the bounds well defined every step:
+
+* the acceleration of q_v itself is bounded by intersecting with
+  [qdot_prev - a_max T, qdot_prev + a_max T];
+* when the windows do not intersect (the measured q was pushed so far that the torque
+  window lies out of reach, or q_v is outside its range), position and torque safety wins:
+  the bound collapses to the point of the velocity window nearest to the acceleration window,
+  never to an empty interval.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+
+def joint_velocity_bounds(
+    q: ca.SX,
+    q_v: ca.SX,
+    qdot_prev: ca.SX,
+    period: float,
+    stiffness: ca.SX,
+    position_lower: ca.SX,
+    position_upper: ca.SX,
+    velocity: ca.SX,
+    acceleration: ca.SX,
+    torque: ca.SX,
+) -> tuple[ca.SX, ca.SX]:
+    """Lower and upper bounds on qdot_v (n x 1 each), lower <= upper always."""
+    reach = torque / stiffness
+    q_hat_min = ca.fmax(q - reach, position_lower)
+    q_hat_max = ca.fmin(q + reach, position_upper)
+
+    upper = ca.fmin((q_hat_max - q_v) / period, ca.sqrt(2 * acceleration * ca.fmax(q_hat_max - q_v, 0)))
+    lower = ca.fmax((q_hat_min - q_v) / period, -ca.sqrt(2 * acceleration * ca.fmax(q_v - q_hat_min, 0)))
+    upper = ca.fmin(ca.fmax(upper, -velocity), velocity)
+    lower = ca.fmin(ca.fmax(lower, -velocity), velocity)
+    # An empty window (q_hat_min > q_hat_max): stop at its middle rather than fail.
+    middle = 0.5 * (lower + upper)
+    empty = lower > upper
+    lower = ca.if_else(empty, middle, lower)
+    upper = ca.if_else(empty, middle, upper)
+
+    step = acceleration * period
+    accel_lower, accel_upper = qdot_prev - step, qdot_prev + step
+    return ca.fmin(ca.fmax(lower, accel_lower), upper), ca.fmax(ca.fmin(upper, accel_upper), lower)

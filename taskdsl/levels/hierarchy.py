@@ -1,0 +1,166 @@
+"""Stage 4: tasks grouped into priority levels, and the one symbolic function that feeds them.
+
+The cascade of Lutscher & Cheng (Sec. III-C) solves, for each level i = 1..L in turn,
+
+    min  1/2 rho |qdot_v|^2 + 1/2 sum_r w_r s_r^2
+    s.t. sigma_dot_m,i <= A_i qdot_v - s <= sigma_dot_M,i            (this level, relaxed)
+         sigma_dot_m,j + s*_j <= A_j qdot_v <= sigma_dot_M,j + s*_j  (levels j < i, hard)
+         qdot_m <= qdot_v <= qdot_M                                   (joint safety, hard)
+
+Everything numeric in these QPs comes from one function of (q, q_v, qdot_prev, p), built
+here once so the kinematics are evaluated once per step for all levels:
+``problem(q, q_v, qdot_prev, p) -> (A, vel_lower, vel_upper, qdot_lower, qdot_upper, sigma,
+sigma_lower, sigma_upper, rho)`` with the rows of all levels stacked in priority order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from taskdsl.errors import SpecError
+from taskdsl.levels.bounds import joint_velocity_bounds
+from taskdsl.model import Robot, SymbolicKinematics
+from taskdsl.spec.types import Spec
+from taskdsl.tasks import ParameterTable, TaskRows, bind_tasks, make_context
+
+# The QP needs a strictly convex cost; rho = 0 (the paper's Fig. 5) runs as this value.
+RHO_MIN = 1e-8
+# Default acceleration limit when neither the spec nor the model gives one (rad/s^2).
+DEFAULT_ACCELERATION = 100.0
+
+PROBLEM_INPUTS = ("q", "q_v", "qdot_prev", "p")
+PROBLEM_OUTPUTS = ("A", "vel_lower", "vel_upper", "qdot_lower", "qdot_upper", "sigma", "sigma_lower", "sigma_upper", "rho")
+
+
+@dataclass(frozen=True)
+class TaskLayout:
+    name: str
+    type: str
+    priority: int
+    level: int  # 0-based level index
+    offset: int  # first row in the stacked rows
+    row_names: tuple[str, ...]
+    weight: float
+
+    @property
+    def dim(self) -> int:
+        return len(self.row_names)
+
+
+@dataclass(frozen=True)
+class LevelLayout:
+    index: int
+    priority: int
+    tasks: tuple[str, ...]
+    offset: int
+    dim: int
+    weights: tuple[float, ...]  # slack weight of each row
+
+
+@dataclass
+class Hierarchy:
+    """The lowered problem: layout of levels and rows, parameters, symbolic functions."""
+
+    name: str
+    joint_names: tuple[str, ...]
+    rate: float
+    strategy: str
+    levels: tuple[LevelLayout, ...]
+    tasks: tuple[TaskLayout, ...]
+    parameters: ParameterTable
+    problem: ca.Function
+    initial: ca.Function  # (q0, p) -> p with the `target: initial` entries filled in
+
+    @property
+    def n(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def rows(self) -> int:
+        return sum(level.dim for level in self.levels)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate
+
+
+def _per_joint(values, n: int, what: str, loc) -> np.ndarray:
+    array = np.asarray(values, dtype=float).reshape(-1)
+    if array.size == 1:
+        return np.full(n, array[0])
+    if array.size != n:
+        raise SpecError(f"{what} has {array.size} values; expected 1 or {n} (one per joint)", loc)
+    return array
+
+
+def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy:
+    """Binds the tasks and stacks them into priority levels with joint safety bounds."""
+    n = robot.nq
+    controller, limits = spec.controller, spec.limits
+    parameters = ParameterTable()
+    rho = parameters.add("controller.regularization", controller.regularization)
+    stiffness = parameters.add("controller.stiffness", _per_joint(controller.stiffness, n, "controller.stiffness", controller.loc))
+    if limits.position is not None:
+        lower_default = _per_joint(limits.position[0], n, "limits.position (lower)", limits.loc)
+        upper_default = _per_joint(limits.position[1], n, "limits.position (upper)", limits.loc)
+    else:
+        lower_default, upper_default = robot.position_lower, robot.position_upper
+    q_lower = parameters.add("limits.position_lower", lower_default)
+    q_upper = parameters.add("limits.position_upper", upper_default)
+    velocity = parameters.add("limits.velocity", _per_joint(limits.velocity, n, "limits.velocity", limits.loc) if limits.velocity is not None else robot.velocity_limit)
+    acceleration = parameters.add("limits.acceleration", _per_joint(limits.acceleration, n, "limits.acceleration", limits.loc) if limits.acceleration is not None else np.full(n, DEFAULT_ACCELERATION))
+    torque = parameters.add("limits.torque", _per_joint(limits.torque, n, "limits.torque", limits.loc) if limits.torque is not None else robot.torque_limit)
+
+    context = make_context(robot, kinematics, parameters, stiffness, spec.source or "<spec>")
+    bound = bind_tasks(spec, robot, kinematics, context)
+
+    priorities = sorted({row.priority for row in bound})
+    ordered: list[TaskRows] = []
+    tasks: list[TaskLayout] = []
+    levels: list[LevelLayout] = []
+    offset = 0
+    for index, priority in enumerate(priorities):
+        members = [row for row in bound if row.priority == priority]
+        start = offset
+        weights: list[float] = []
+        for row in members:
+            tasks.append(TaskLayout(row.name, _spec_type(spec, row.name), priority, index, offset, row.row_names, row.weight))
+            weights += [row.weight] * row.dim
+            offset += row.dim
+            ordered.append(row)
+        levels.append(LevelLayout(index, priority, tuple(r.name for r in members), start, offset - start, tuple(weights)))
+
+    q, q_v = context.q, context.q_v
+    qdot_prev = ca.SX.sym("qdot_prev", n)
+    p = parameters.vector()
+    qdot_lower, qdot_upper = joint_velocity_bounds(q, q_v, qdot_prev, 1.0 / controller.rate, stiffness, q_lower, q_upper, velocity, acceleration, torque)
+
+    def stack(attribute: str) -> ca.SX:
+        return ca.vertcat(*[getattr(row, attribute) for row in ordered]) if ordered else ca.SX(0, 1)
+
+    jacobian = ca.vertcat(*[row.jacobian for row in ordered]) if ordered else ca.SX(0, n)
+    outputs = [
+        ca.densify(jacobian), ca.densify(stack("velocity_lower")), ca.densify(stack("velocity_upper")),
+        ca.densify(qdot_lower), ca.densify(qdot_upper), ca.densify(stack("value")),
+        ca.densify(stack("lower")), ca.densify(stack("upper")), ca.fmax(rho, RHO_MIN),
+    ]
+    problem = ca.Function("problem", [q, q_v, qdot_prev, p], outputs, list(PROBLEM_INPUTS), list(PROBLEM_OUTPUTS))
+
+    # p_out = p with the `initial` blocks replaced by their value at q = q_v = q0.
+    q0 = ca.SX.sym("q0", n)
+    replacements = {name: value for row in ordered for name, value in row.initial}
+    blocks = []
+    for parameter in parameters.parameters:
+        symbol = ca.vec(parameters.symbol(parameter.name))
+        blocks.append(ca.vec(replacements[parameter.name]) if parameter.name in replacements else symbol)
+    filled = ca.substitute(ca.vertcat(*blocks), ca.vertcat(q, q_v), ca.vertcat(q0, q0)) if blocks else p
+    initial = ca.Function("initial", [q0, p], [ca.densify(filled)], ["q0", "p"], ["p_initial"])
+
+    return Hierarchy(spec.name, robot.joint_names, controller.rate, controller.strategy, tuple(levels), tuple(tasks), parameters, problem, initial)
+
+
+def _spec_type(spec: Spec, name: str) -> str:
+    return next(task.type for task in spec.tasks if task.name == name)

@@ -1,0 +1,242 @@
+"""CasADi functions of a robot model, built with Pinocchio's casadi interface.
+
+Two ways to get them, with the same outputs:
+
+* ``pinocchio.casadi`` (conda-forge builds of Pinocchio have it): built in-process.
+* the C++ bridge (``codegen/bridge/pinocchio_bridge.cpp``) otherwise, because the PyPI
+  ``pin`` wheels lack that Python module but ship the C++ headers of the casadi autodiff.
+  The bridge is compiled once per environment and cached under
+  ``${TASKDSL_CACHE:-~/.cache/taskdsl}/bridge-<key>/``; the functions it writes for a robot
+  are cached under ``functions-<key>/`` next to it.
+
+Both caches are filled in a temporary folder that is then renamed into place, so that two
+processes building at once never see a half-written entry (the loser of the race discards
+its copy).
+
+The functions (all of q, shape (nq, 1)):
+
+* ``frame_<i>``: Pinocchio frame i's world position p (3x1), rotation world_R_frame (3x3) and
+  Jacobian in ``LOCAL_WORLD_ALIGNED`` (6 x nv, rows [linear; angular]);
+* ``gravity``: g(q) (nv x 1); ``mass_matrix``: M(q) (nv x nv, symmetric, with armature).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import casadi
+import pinocchio as pin
+
+from taskdsl.errors import ToolchainError
+from taskdsl.resources import codegen_dir
+
+# The flags FACTS.md verified for the pin 4.1 and casadi 3.8 wheels: Pinocchio's headers need
+# the larger Boost.MPL/Fusion limits; -O1 keeps the (template-heavy) build near 70 s on two
+# cores while the program itself runs only once per robot.
+CXX = "g++"
+CXXFLAGS = (
+    "-std=c++17",
+    "-O1",
+    "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+    "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+    # Pinocchio 4's serialization header drags in deprecated constraint types: not ours.
+    "-Wno-deprecated-declarations",
+)
+LIBS = ("-lpinocchio_default", "-lboost_serialization", "-lcasadi")
+
+BRIDGE_SOURCE = "pinocchio_bridge.cpp"
+BRIDGE_EXE = "pinocchio_bridge"
+_FUNCTIONS_FORMAT = "1"  # bump when the set or layout of saved functions changes
+
+
+def cache_root() -> Path:
+    """``$TASKDSL_CACHE``, or ``~/.cache/taskdsl``."""
+    env = os.environ.get("TASKDSL_CACHE")
+    return Path(env).expanduser() if env else Path.home() / ".cache" / "taskdsl"
+
+
+def has_pinocchio_casadi() -> bool:
+    """Whether the installed Pinocchio has the Python module ``pinocchio.casadi``."""
+    try:
+        import pinocchio.casadi  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def robot_functions(model: pin.Model, digest: str) -> dict[str, casadi.Function]:
+    """The casadi functions of one model (see the module docstring for names and outputs).
+
+    Args:
+        model: numeric Pinocchio model (nq == nv), with its armature set.
+        digest: a digest of everything the model was built from (``Robot.digest``); keys the
+            on-disk cache of the bridge's output.
+
+    Raises:
+        ToolchainError: no C++ compiler, the wheels lack the headers, or the bridge failed.
+    """
+    if has_pinocchio_casadi():
+        return _functions_from_python(model)
+    return _functions_from_bridge(model, digest)
+
+
+# --- pinocchio.casadi (conda builds) ---------------------------------------------------------
+
+
+def _functions_from_python(model: pin.Model) -> dict[str, casadi.Function]:
+    import pinocchio.casadi as cpin
+
+    cmodel = cpin.Model(model)
+    cdata = cmodel.createData()
+    q = casadi.SX.sym("q", model.nq, 1)
+    zero = casadi.SX.zeros(model.nv, 1)
+    cpin.computeJointJacobians(cmodel, cdata, q)
+    cpin.updateFramePlacements(cmodel, cdata)
+    out: dict[str, casadi.Function] = {}
+    for i in range(model.nframes):
+        jac = cpin.getFrameJacobian(cmodel, cdata, i, pin.LOCAL_WORLD_ALIGNED)
+        oMf = cdata.oMf[i]
+        out[f"frame_{i}"] = casadi.Function(
+            f"frame_{i}", [q], [oMf.translation, oMf.rotation, jac], ["q"], ["p", "R", "J"]
+        )
+    out["gravity"] = casadi.Function("gravity", [q], [cpin.rnea(cmodel, cdata, q, zero, zero)], ["q"], ["g"])
+    mass = cpin.crba(cmodel, cdata, q)
+    mass = casadi.triu(mass) + casadi.triu(mass, False).T  # crba fills the upper triangle
+    out["mass_matrix"] = casadi.Function("mass_matrix", [q], [mass], ["q"], ["M"])
+    return out
+
+
+# --- the C++ bridge (PyPI wheels) ------------------------------------------------------------
+
+
+def _wheel_dirs() -> tuple[Path, Path]:
+    """(cmeel prefix of the pin wheel, casadi package folder)."""
+    casadi_dir = Path(casadi.__file__).resolve().parent
+    # pin installs pinocchio under <site>/cmeel.prefix/lib/pythonX.Y/site-packages/.
+    prefix = next((p for p in Path(pin.__file__).resolve().parents if p.name == "cmeel.prefix"), None)
+    if prefix is None:
+        prefix = casadi_dir.parent / "cmeel.prefix"
+    return prefix, casadi_dir
+
+
+def _compile_command(source: Path, exe: Path) -> list[str]:
+    prefix, casadi_dir = _wheel_dirs()
+    lib = prefix / "lib"
+    return [
+        CXX, *CXXFLAGS,
+        f"-I{prefix / 'include'}", f"-I{casadi_dir / 'include'}", f"-I{casadi_dir / 'include' / 'eigen3'}",
+        str(source), "-o", str(exe),
+        f"-L{lib}", f"-L{casadi_dir}", *LIBS,
+        f"-Wl,-rpath,{lib}", f"-Wl,-rpath,{casadi_dir}",
+    ]
+
+
+def bridge_key() -> str:
+    """Cache key of the bridge executable: its source, the pin and casadi versions, the flags."""
+    h = hashlib.sha256()
+    h.update((codegen_dir() / "bridge" / BRIDGE_SOURCE).read_bytes())
+    for part in (pin.__version__, casadi.__version__, CXX, *CXXFLAGS, *LIBS):
+        h.update(b"\0" + part.encode())
+    return h.hexdigest()[:16]
+
+
+def ensure_bridge() -> Path:
+    """Path of the bridge executable, compiling it first if this environment has none yet.
+
+    Raises:
+        ToolchainError: no ``g++``, the pin wheel lacks the casadi headers, or the build failed.
+    """
+    final = cache_root() / f"bridge-{bridge_key()}"
+    exe = final / BRIDGE_EXE
+    if exe.is_file():
+        return exe
+    if shutil.which(CXX) is None:
+        raise ToolchainError(
+            f"taskdsl needs a C++ compiler ({CXX}) to build its Pinocchio-casadi bridge once; "
+            "install it, e.g. `apt-get install g++` (Debian/Ubuntu), then run again"
+        )
+    prefix, casadi_dir = _wheel_dirs()
+    header = prefix / "include" / "pinocchio" / "autodiff" / "casadi.hpp"
+    if not header.is_file() or not (casadi_dir / "include" / "casadi").is_dir():
+        raise ToolchainError(
+            f"the installed pin {pin.__version__} / casadi {casadi.__version__} wheels lack the C++ "
+            f"headers the bridge needs (looked for {header}); install the versions taskdsl pins: "
+            "pip install 'pin==4.1.0' 'casadi==3.8.2'"
+        )
+
+    def build(tmp: Path) -> None:
+        source = codegen_dir() / "bridge" / BRIDGE_SOURCE
+        print("taskdsl: building the Pinocchio-casadi bridge (one time, about 70 s)...", file=sys.stderr, flush=True)
+        start = time.monotonic()
+        proc = subprocess.run(_compile_command(source, tmp / BRIDGE_EXE), capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise ToolchainError(
+                f"building the Pinocchio-casadi bridge failed ({CXX} exit {proc.returncode}):\n"
+                + _tail(proc.stderr)
+            )
+        (tmp / "build.log").write_text(
+            f"{' '.join(_compile_command(source, Path(BRIDGE_EXE)))}\n"
+            f"built in {time.monotonic() - start:.1f} s\n{proc.stderr}"
+        )
+
+    _build_atomically(final, build)
+    return exe
+
+
+def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Function]:
+    exe = ensure_bridge()
+    key = hashlib.sha256(f"{digest}\0{exe.parent.name}\0{_FUNCTIONS_FORMAT}".encode()).hexdigest()[:16]
+    final = cache_root() / f"functions-{key}"
+
+    def build(tmp: Path) -> None:
+        model_bin = tmp / "model.bin"
+        model.saveToBinary(str(model_bin))
+        proc = subprocess.run([str(exe), str(model_bin), str(tmp)], capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise ToolchainError(
+                f"the Pinocchio-casadi bridge failed on model '{model.name}' (exit {proc.returncode}):\n"
+                + _tail(proc.stderr)
+            )
+        model_bin.unlink()
+
+    _build_atomically(final, build)
+    names = [f"frame_{i}" for i in range(model.nframes)] + ["gravity", "mass_matrix"]
+    try:
+        return {name: casadi.Function.load(str(final / f"{name}.casadi")) for name in names}
+    except RuntimeError as exc:
+        raise ToolchainError(
+            f"cannot load the cached robot functions in {final} ({exc}); delete that folder and run again"
+        ) from exc
+
+
+def _build_atomically(final: Path, build: Callable[[Path], None]) -> None:
+    """Fill ``final`` (a folder) with ``build(tmp)`` unless it exists; safe against races."""
+    if final.is_dir():
+        return
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+    try:
+        build(tmp)
+        try:
+            # rename(2) of a folder onto an existing non-empty folder fails: if another
+            # process finished first, keep its copy (same inputs, same content).
+            os.rename(tmp, final)
+        except OSError:
+            if not final.is_dir():
+                raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _tail(text: str, lines: int = 30) -> str:
+    return "\n".join(text.strip().splitlines()[-lines:])

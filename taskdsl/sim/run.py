@@ -1,0 +1,453 @@
+"""Run a compiled controller against the MuJoCo arm under joint impedance.
+
+The loop mirrors the paper's setup (Sec. IV-A): a joint impedance controller holds the
+physical arm at the virtual set point ``q_v``, and the task controller (the compiled C
+code, called through :mod:`taskdsl.runtime`) sets ``qdot_v`` at the control rate:
+
+.. code-block:: text
+
+    every control period T (2 ms at 500 Hz):
+        r      = controller.step(q, q_v)              # qdot_v, task values, slacks, ...
+        q_v   += T * r.qdot_v
+        tau    = K (q_v - q) - D qdot + bias(q, qdot) # D_i = 2 * 0.7 * sqrt(K_i M_ii(q))
+        hold tau for T / timestep physics steps (external disturbances via xfrc_applied)
+
+The bias term (gravity, Coriolis) is MuJoCo's ``qfrc_bias``: the impedance then acts as a
+pure spring-damper about ``q_v``, as a real LWR's gravity-compensated joint impedance does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from taskdsl.errors import SimulationError
+from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
+from taskdsl.sim.log import LogBuffer, SimLog
+from taskdsl.sim.progress import Progress
+from taskdsl.sim.scene import Scene, build_scene, initial_configuration, scene_of
+
+import mujoco  # noqa: E402  (after _gl)
+import pinocchio as pin  # noqa: E402
+
+#: Damping ratio of the joint impedance (FACTS.md: D_i = 2 * 0.7 * sqrt(K_i M_ii)).
+DAMPING_RATIO = 0.7
+#: A joint faster than this (rad/s) means the simulation blew up; the LWR's fastest joint
+#: is rated at 3.6 rad/s, so nothing sane comes near it.
+MAX_JOINT_SPEED = 50.0
+# MuJoCo warnings that mean the state is no longer trustworthy.
+_FATAL_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+class ControllerLike(Protocol):
+    """What the runner needs of :class:`taskdsl.runtime.Controller`."""
+
+    n: int
+    rate: float
+
+    def reset(self, q0: np.ndarray) -> None: ...
+
+    def step(self, q: np.ndarray, q_v: np.ndarray) -> Any: ...
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Outcome of :func:`simulate`.
+
+    Attributes:
+        log: the per-step log (also saved in :attr:`out_dir` when one was given).
+        scene: the compiled scene the run used.
+        wall_time: seconds spent in the simulation loop (without writing files).
+        out_dir: folder with ``log.npz``, ``log.csv`` (and ``video.mp4``), or ``None``.
+        video_path: the MP4 file if ``video=True``.
+    """
+
+    log: SimLog
+    scene: Scene
+    wall_time: float
+    out_dir: Path | None = None
+    video_path: Path | None = None
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated seconds covered by the log."""
+        return len(self.log) / float(self.log.meta["rate"])
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time (> 1: faster than real time)."""
+        return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
+
+    @property
+    def completed(self) -> bool:
+        return bool(self.log.meta.get("completed"))
+
+
+def _per_joint(values: Sequence[float] | None, n: int, default: np.ndarray | float) -> np.ndarray:
+    if values is None:
+        return np.broadcast_to(np.asarray(default, dtype=float), (n,)).copy()
+    a = np.asarray(values, dtype=float).reshape(-1)
+    return np.full(n, a[0]) if a.size == 1 else a.copy()
+
+
+def effective_limits(spec, robot) -> dict[str, list[float]]:
+    """The joint limits the controller enforces: the spec's ``limits:``, else the robot's.
+
+    Returns:
+        ``position_lower``, ``position_upper`` (rad), ``velocity`` (rad/s), ``acceleration``
+        (rad/s^2, ``inf`` when unlimited), ``torque`` (Nm, the static impedance torque bound)
+        and ``motor_torque`` (Nm, the robot's rating, used as the motors' range).
+    """
+    n = robot.nq
+    lim = spec.limits
+    if lim.position is not None:
+        lower = _per_joint(lim.position[0], n, 0.0)
+        upper = _per_joint(lim.position[1], n, 0.0)
+    else:
+        lower, upper = np.asarray(robot.position_lower, float), np.asarray(robot.position_upper, float)
+    return {
+        "position_lower": lower.tolist(),
+        "position_upper": upper.tolist(),
+        "velocity": _per_joint(lim.velocity, n, robot.velocity_limit).tolist(),
+        "acceleration": _per_joint(lim.acceleration, n, math.inf).tolist(),
+        "torque": _per_joint(lim.torque, n, robot.torque_limit).tolist(),
+        "motor_torque": np.asarray(robot.torque_limit, float).tolist(),
+    }
+
+
+class ImpedanceArm:
+    """The MuJoCo arm under joint impedance, stepped one control period at a time.
+
+    Args:
+        scene: the compiled scene (:func:`taskdsl.sim.scene.build_scene`).
+        stiffness: K per joint, Nm/rad.
+        control_period: T, s; a whole number of the scene's physics steps.
+        disturbances: the scene's :class:`DisturbanceSpec` objects (same order as
+            ``scene.disturbance_bodies``).
+    """
+
+    def __init__(self, scene: Scene, stiffness: np.ndarray, control_period: float, disturbances=()):
+        self.scene = scene
+        self.model = scene.model
+        self.data = mujoco.MjData(self.model)
+        self.K = np.asarray(stiffness, dtype=float)
+        self.period = float(control_period)
+        self.substeps = max(1, int(round(control_period / self.model.opt.timestep)))
+        self._qa, self._va, self._act = scene.qpos_adr, scene.dof_adr, scene.actuator_ids
+        self._identity_map = bool(
+            np.array_equal(self._qa, np.arange(len(self._qa))) and np.array_equal(self._va, np.arange(len(self._va)))
+        )
+        lo, hi = self.model.actuator_ctrlrange[self._act].T
+        self._ctrl_lo, self._ctrl_hi = lo.copy(), hi.copy()
+        self._M = np.zeros((self.model.nv, self.model.nv))
+        self._disturbances = [
+            (body, np.asarray(d.force, float), np.asarray(d.torque, float), float(d.start), float(d.end))
+            for body, d in zip(scene.disturbance_bodies, disturbances)
+        ]
+        self._active: tuple[int, ...] = ()
+        self._f6 = np.zeros(6)
+        self._warnings = np.zeros(len(_FATAL_WARNINGS), dtype=int)
+
+    # --- state --------------------------------------------------------------------------
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Put the arm at rest at ``q0`` and clear forces."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._qa] = q0
+        mujoco.mj_forward(self.model, self.data)
+        self._active = ()
+        self._warnings[:] = [self.data.warning[w].number for w in _FATAL_WARNINGS]
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Measured joint positions (a copy), rad."""
+        return self.data.qpos[self._qa].copy()
+
+    @property
+    def qdot(self) -> np.ndarray:
+        """Measured joint velocities (a copy), rad/s."""
+        return self.data.qvel[self._va].copy()
+
+    def tool_position(self) -> np.ndarray:
+        """World position of the tool frame, m (NaN without a tool frame)."""
+        if self.scene.tool_site < 0:
+            return np.full(3, math.nan)
+        return self.data.site_xpos[self.scene.tool_site].copy()
+
+    # --- stepping -----------------------------------------------------------------------
+
+    def torque(self, q_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Impedance torque at the current state: ``(commanded tau, K (q_v - q))``.
+
+        The commanded torque adds damping and MuJoCo's bias forces and is clipped to the
+        motors' range.
+        """
+        d = self.data
+        q, qdot = d.qpos[self._qa], d.qvel[self._va]
+        mujoco.mj_fullM(self.model, d, self._M)
+        m_ii = self._M[self._va, self._va]
+        damping = 2.0 * DAMPING_RATIO * np.sqrt(self.K * m_ii)
+        tau_static = self.K * (q_v - q)
+        tau = tau_static - damping * qdot + d.qfrc_bias[self._va]
+        np.clip(tau, self._ctrl_lo, self._ctrl_hi, out=tau)
+        return tau, tau_static
+
+    def apply_disturbances(self, t: float) -> None:
+        """Set ``xfrc_applied`` from the disturbances active at time ``t``."""
+        active = tuple(i for i, (_, _, _, start, end) in enumerate(self._disturbances) if start <= t < end)
+        if active == self._active:
+            return
+        self._active = active
+        self.data.xfrc_applied[:] = 0.0
+        for i in active:
+            body, force, torque, _, _ = self._disturbances[i]
+            self.data.xfrc_applied[body, :3] += force
+            self.data.xfrc_applied[body, 3:] += torque
+
+    def advance(self, tau: np.ndarray) -> None:
+        """Hold ``tau`` over one control period (``substeps`` physics steps).
+
+        Raises:
+            SimulationError: the state became non-finite, a joint exceeded
+                :data:`MAX_JOINT_SPEED`, or MuJoCo flagged bad accelerations/positions.
+        """
+        d = self.data
+        d.ctrl[self._act] = tau
+        mujoco.mj_step(self.model, d, self.substeps)
+        self._check()
+
+    def _check(self) -> None:
+        d = self.data
+        counts = [d.warning[w].number for w in _FATAL_WARNINGS]
+        for w, before, now in zip(_FATAL_WARNINGS, self._warnings, counts):
+            if now > before:
+                raise SimulationError(
+                    f"the simulation went unstable at t = {d.time:.3f} s: MuJoCo reported "
+                    f"{mujoco.mjtWarning(w).name} (and resets such a state)"
+                )
+        speed = np.abs(d.qvel).max() if d.qvel.size else 0.0
+        if not (np.all(np.isfinite(d.qpos)) and math.isfinite(speed)):
+            raise SimulationError(f"the simulation went unstable at t = {d.time:.3f} s: the state is not finite")
+        if speed > MAX_JOINT_SPEED:
+            raise SimulationError(
+                f"the simulation went unstable at t = {d.time:.3f} s: a joint moves at {speed:.1f} rad/s "
+                f"(> {MAX_JOINT_SPEED:g} rad/s)"
+            )
+
+    # --- measurement --------------------------------------------------------------------
+
+    def contact_wrench(self) -> np.ndarray:
+        """Wrench the tool exerts on the environment: (fx, fy, fz, tx, ty, tz), world axes.
+
+        The sum over the tool geom's contacts (from the last physics step) of each contact
+        force, with the moment taken about the tool frame origin. This is the sign of the
+        controller's static wrench h: pressing into a wall in +x gives fx > 0.
+        """
+        out = np.zeros(6)
+        tool = self.scene.tool_geom
+        d = self.data
+        if tool < 0 or d.ncon == 0:
+            return out
+        origin = d.site_xpos[self.scene.tool_site]
+        f6 = self._f6
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            if contact.geom1 == tool:
+                sign = 1.0
+            elif contact.geom2 == tool:
+                sign = -1.0
+            else:
+                continue
+            if contact.efc_address < 0:  # excluded or inactive: carries no force
+                continue
+            mujoco.mj_contactForce(self.model, d, i, f6)
+            # mj_contactForce gives the force geom1 exerts on geom2 in the contact frame,
+            # whose rows are the frame's axes (normal first).
+            frame = contact.frame.reshape(3, 3)
+            force = sign * (frame.T @ f6[:3])
+            torque = sign * (frame.T @ f6[3:])
+            out[:3] += force
+            out[3:] += torque + np.cross(contact.pos - origin, force)
+        return out
+
+
+def static_wrench_estimate(robot, frame: str | None, q: np.ndarray, tau_static: np.ndarray) -> np.ndarray:
+    """The controller's static wrench model ``h = (J(q)^T)^+ tau`` for many samples.
+
+    Args:
+        robot: the loaded robot (Pinocchio model).
+        frame: the tool frame; ``None`` gives NaN.
+        q: measured joint positions, shape (N, n).
+        tau_static: ``K (q_v - q)``, shape (N, n).
+
+    Returns:
+        Shape (N, 6): force and moment about the frame origin, world axes.
+    """
+    rows = q.shape[0]
+    if frame is None or rows == 0:
+        return np.full((rows, 6), math.nan)
+    model = robot.model
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    jac = np.empty((rows, 6, model.nv))
+    for k in range(rows):
+        jac[k] = pin.computeFrameJacobian(model, data, q[k], fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    # rcond as numpy's lstsq default scale: near a singularity the estimate is
+    # ill-conditioned (the paper warns about exactly that), not infinite.
+    jt_pinv = np.linalg.pinv(np.transpose(jac, (0, 2, 1)), rcond=1e-8)
+    return np.einsum("kij,kj->ki", jt_pinv, tau_static)
+
+
+def simulate(
+    spec,
+    controller: ControllerLike,
+    robot,
+    *,
+    duration: float | None = None,
+    out_dir: str | Path | None = None,
+    progress: bool = True,
+    video: bool = False,
+    viewer: bool = False,
+) -> SimResult:
+    """Simulate ``spec``'s scene with ``controller`` driving the impedance-controlled arm.
+
+    Args:
+        spec: the :class:`~taskdsl.spec.types.Spec` (its ``scene:`` and ``controller:``).
+        controller: the compiled controller (:class:`taskdsl.runtime.Controller`).
+        robot: the loaded :class:`taskdsl.model.Robot` the controller was built for.
+        duration: simulated seconds; default: the scene's ``duration``.
+        out_dir: where to write ``log.npz``, ``log.csv``, ``scene.xml`` (and
+            ``video.mp4``); ``None`` writes nothing.
+        progress: show a progress bar on stderr.
+        video: render an MP4 offscreen into ``out_dir`` (needs ``out_dir``).
+        viewer: show MuJoCo's interactive viewer (needs a display), paced to real time.
+
+    Returns:
+        The :class:`SimResult` with the log.
+
+    Raises:
+        SpecError: bad scene input (located).
+        SimulationError: the simulation went unstable, the controller returned a
+            non-finite velocity, or video/viewer cannot run; the log written so far is
+            saved to ``out_dir`` first and attached to the exception as ``exc.log``.
+    """
+    from taskdsl.sim import video as video_mod  # rendering modules load only when used
+
+    scene_spec = scene_of(spec)
+    rate = float(controller.rate)
+    period = 1.0 / rate
+    scene = build_scene(spec, robot, control_rate=rate)
+    q0 = initial_configuration(spec, robot)
+    n = robot.nq
+    if controller.n != n:
+        raise SimulationError(f"the controller has {controller.n} joints, the robot {n}")
+    stiffness = _per_joint(spec.controller.stiffness, n, 0.0)
+    total = float(scene_spec.duration if duration is None else duration)
+    if not (math.isfinite(total) and total > 0):
+        raise SimulationError(f"the duration must be a positive number of seconds; got {duration!r}")
+    steps = int(round(total * rate))
+    out = Path(out_dir) if out_dir is not None else None
+    if video and out is None:
+        raise SimulationError("video=True needs an out_dir to write video.mp4 into")
+
+    arm = ImpedanceArm(scene, stiffness, period, scene_spec.disturbances)
+    arm.reset(q0)
+    controller.reset(q0.copy())
+    meta = {
+        "spec": spec.name,
+        "joint_names": list(robot.joint_names),
+        "rate": rate,
+        "timestep": scene.timestep,
+        "duration": total,
+        "stiffness": stiffness.tolist(),
+        "limits": effective_limits(spec, robot),
+        "tool_frame": scene.tool_frame,
+        "initial": q0.tolist(),
+    }
+    buf = LogBuffer(steps, n, meta)
+    a = buf.arrays
+
+    recorder = video_mod.VideoRecorder(scene, out / "video.mp4") if video else None
+    live = video_mod.ViewerSession(arm) if viewer else None
+    bar = Progress(total, enabled=progress)
+    q_v = q0.copy()
+    k = 0
+    error: SimulationError | None = None
+    start = time.perf_counter()
+    try:
+        for k in range(steps):
+            t = k * period
+            q, qdot = arm.q, arm.qdot
+            result = controller.step(q, q_v)
+            qdot_v = np.asarray(result.qdot_v, dtype=float)
+            a["t"][k] = t
+            a["q"][k] = q
+            a["qdot"][k] = qdot
+            a["q_v"][k] = q_v
+            a["tool_position"][k] = arm.tool_position()
+            a["wrench_measured"][k] = arm.contact_wrench()
+            buf.record_controller(k, result)
+            buf.rows = k + 1
+            if not np.all(np.isfinite(qdot_v)):
+                raise SimulationError(
+                    f"the controller returned a non-finite qdot_v at t = {t:.3f} s (status {result.status})"
+                )
+            q_v = q_v + period * qdot_v
+            tau, tau_static = arm.torque(q_v)
+            a["tau"][k] = tau
+            a["tau_impedance"][k] = tau_static
+            arm.apply_disturbances(t)
+            arm.advance(tau)
+            if recorder is not None:
+                recorder.capture(arm.data, arm.time)
+            if live is not None:
+                live.sync(arm.time, start)
+            bar.update(arm.time)
+    except SimulationError as exc:
+        error = exc
+    finally:
+        wall = time.perf_counter() - start
+        bar.close()
+        if recorder is not None:
+            recorder.close()
+        if live is not None:
+            live.close()
+
+    rows = buf.rows
+    log = buf.finish(rows, completed=error is None, error=str(error) if error else None)
+    # The estimate at the controller's inputs (q_v[k], q[k]), i.e. the value its wrench
+    # task sees, computed after the run to keep Pinocchio out of the loop.
+    log.arrays["wrench_estimate"] = static_wrench_estimate(
+        robot, scene.tool_frame, np.nan_to_num(log["q"]), stiffness * np.nan_to_num(log["q_v"] - log["q"])
+    )
+    meta["wall_time"] = wall
+    if out is not None:
+        log.save(out)
+        if scene.xml:
+            (out / "scene.xml").write_text(scene.xml)
+    if error is not None:
+        where = f"; the log up to then is in {out}" if out is not None else ""
+        failure = SimulationError(f"{error}{where}")
+        failure.log = log  # type: ignore[attr-defined]
+        raise failure from error
+    return SimResult(
+        log=log,
+        scene=scene,
+        wall_time=wall,
+        out_dir=out,
+        video_path=recorder.path if recorder is not None else None,
+    )

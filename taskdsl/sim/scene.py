@@ -1,0 +1,473 @@
+"""Build the MuJoCo model of a simulation: the robot's own URDF plus the spec's scene.
+
+The robot comes from the very URDF file that Pinocchio (and so the compiled controller)
+reads: :attr:`taskdsl.model.Robot.urdf_path`, parsed by MuJoCo's URDF importer, never a
+second hand-made copy. The static look (floor, lights, cameras, materials) is
+``sim/scene.xml`` (:func:`taskdsl.resources.sim_dir`). On top of both this module adds what
+the spec's ``scene:`` section describes and what a URDF cannot say:
+
+- armature per joint (:attr:`Robot.armature`, the same values as in Pinocchio);
+- one motor actuator per joint (gear 1, ``ctrlrange`` = the robot's torque limit);
+- the tool geometry, fixed to the body of the tool frame;
+- static obstacles (boxes, planes);
+- a site at the tool frame, where the tool position and the contact wrench are measured;
+- the physics options: ``implicitfast`` integrator and the scene's timestep.
+
+Collision groups: robot geoms (links and tool) have ``contype=1, conaffinity=0`` and the
+environment (floor, obstacles) ``contype=0, conaffinity=1``, so the robot touches the
+environment but never itself. The link cylinders of the built-in model overlap at every
+joint; letting them collide would lock the arm.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from taskdsl.errors import Diagnostic, Location, SpecError, ToolchainError
+from taskdsl.resources import sim_dir
+from taskdsl.spec.types import ObstacleSpec, SceneSpec, Spec, ToolSpec
+
+from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
+
+import mujoco  # noqa: E402  (after _gl, see there)
+import pinocchio as pin  # noqa: E402
+
+#: Name of the static scene file in :func:`taskdsl.resources.sim_dir`.
+SCENE_FILE = "scene.xml"
+#: Names the scene builder gives its own elements (obstacle names may not take them).
+TOOL_GEOM = "taskdsl_tool"
+TOOL_SITE = "taskdsl_tool_frame"
+RESERVED_NAMES = ("floor", TOOL_GEOM, TOOL_SITE)
+#: Largest physics step accepted (s): the LWR wrist needs 1 kHz physics under impedance.
+MAX_TIMESTEP = 1e-3
+
+# Collision bits (see the module docstring).
+_ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 1, 0
+_ATTACH_PREFIX = "robot:"
+_ENV_CONTYPE, _ENV_CONAFFINITY = 0, 1
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A compiled simulation model and the indices the runner needs.
+
+    Attributes:
+        model: the compiled ``mujoco.MjModel``.
+        qpos_adr: address in ``qpos`` of each robot joint, in the order of
+            :attr:`Robot.joint_names` (MuJoCo's order may differ for a user URDF).
+        dof_adr: address in ``qvel`` / ``qfrc_*`` of each robot joint, same order.
+        actuator_ids: the motor of each robot joint, same order.
+        tool_frame: robot frame the tool and the wrench measurement refer to, or ``None``
+            when the scene has no tool and the spec no wrench task.
+        tool_site: MuJoCo site at :attr:`tool_frame` (-1 if none).
+        tool_geom: MuJoCo geom of the tool (-1 if the scene has no tool).
+        tool_body: MuJoCo body that carries the tool site (-1 if none).
+        obstacle_geoms: obstacle name -> MuJoCo geom id.
+        disturbance_bodies: MuJoCo body id of each :class:`DisturbanceSpec`, in order.
+        timestep: physics step, s.
+        xml: the complete model as MJCF text (written next to the log for inspection).
+    """
+
+    model: mujoco.MjModel
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    actuator_ids: np.ndarray
+    tool_frame: str | None
+    tool_site: int
+    tool_geom: int
+    tool_body: int
+    obstacle_geoms: dict[str, int]
+    disturbance_bodies: tuple[int, ...]
+    timestep: float
+    xml: str
+
+
+def scene_of(spec: Spec) -> SceneSpec:
+    """The spec's scene, or the default scene when the spec has no ``scene:`` section."""
+    return spec.scene if spec.scene is not None else SceneSpec(loc=spec.loc)
+
+
+def wrench_frame(spec: Spec) -> str | None:
+    """The frame at which the contact wrench is measured and estimated.
+
+    It is the tool's frame when the scene has a tool, else the frame of the first wrench
+    task, else ``None`` (nothing to measure).
+    """
+    scene = scene_of(spec)
+    if scene.tool is not None:
+        return scene.tool.frame
+    for task in spec.tasks:
+        if task.type == "wrench" and task.frame:
+            return task.frame
+    return None
+
+
+def initial_configuration(spec: Spec, robot) -> np.ndarray:
+    """q at t = 0: the scene's ``initial`` (one value broadcasts to every joint), else zeros.
+
+    Raises:
+        SpecError: wrong length, or outside the robot's joint range; located at the scene.
+    """
+    scene = scene_of(spec)
+    n = robot.nq
+    if scene.initial is None:
+        return np.zeros(n)
+    q0 = np.asarray(scene.initial, dtype=float)
+    where = scene.loc or spec.loc
+    if q0.size == 1:
+        q0 = np.full(n, float(q0[0]))
+    if q0.shape != (n,):
+        raise SpecError(
+            f"scene.initial has {q0.size} values; the robot has {n} joints ({', '.join(robot.joint_names)})",
+            where,
+        )
+    if not np.all(np.isfinite(q0)):
+        raise SpecError("scene.initial must be finite", where)
+    bad = [
+        f"{name} = {math.degrees(v):.1f} deg not in [{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
+        for name, v, lo, hi in zip(robot.joint_names, q0, robot.position_lower, robot.position_upper)
+        if not lo <= v <= hi
+    ]
+    if bad:
+        raise SpecError("scene.initial is outside the robot's joint range: " + "; ".join(bad), where)
+    return q0
+
+
+def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scene:
+    """Compile the MuJoCo model of ``spec``'s scene around ``robot``.
+
+    Args:
+        spec: the task spec; only its ``scene:`` section (and wrench task frames) is read.
+        robot: the loaded :class:`taskdsl.model.Robot` (URDF path, names, limits, armature).
+        control_rate: controller rate in Hz; when given, the control period must be a whole
+            number of physics steps.
+
+    Returns:
+        The compiled :class:`Scene`.
+
+    Raises:
+        SpecError: located at the offending scene object (obstacle, tool, disturbance, or
+            the scene itself for timestep/duration), listing what is allowed; or at the
+            robot for a URDF that MuJoCo cannot read.
+        ToolchainError: the installed static scene file is missing.
+    """
+    scene = scene_of(spec)
+    scene_loc = scene.loc or spec.loc
+    diagnostics: list[Diagnostic] = []
+    diagnostics += _check_scene_numbers(scene, scene_loc, control_rate)
+    diagnostics += _check_tool(scene.tool, robot, scene_loc)
+    for obstacle in scene.obstacles:
+        diagnostics += _check_obstacle(obstacle, robot, scene_loc)
+    diagnostics += _check_unique_obstacle_names(scene.obstacles, scene_loc)
+    for disturbance in scene.disturbances:
+        diagnostics += _check_disturbance(disturbance, robot, scene_loc)
+    frame = wrench_frame(spec)
+    if frame is not None and frame not in robot.frame_names and scene.tool is None:
+        # A wrench task's unknown frame is the binding stage's error; here we only need a
+        # frame to measure at, so fall back to none rather than repeating that error.
+        frame = None
+    if diagnostics:
+        raise SpecError(diagnostics)
+
+    mjspec = _load_robot_into_scene(robot, spec.robot.loc or spec.loc)
+    mjspec.option.timestep = scene.timestep
+    mjspec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+    joint_by_name = {j.name: j for j in mjspec.joints}
+    missing = [name for name in robot.joint_names if name not in joint_by_name]
+    if missing:
+        raise SpecError(
+            f"MuJoCo's reading of {robot.urdf_path} lacks the joints {', '.join(missing)} "
+            f"that Pinocchio found; MuJoCo has: {', '.join(joint_by_name) or 'none'}",
+            spec.robot.loc or spec.loc,
+        )
+    for name, armature in zip(robot.joint_names, np.asarray(robot.armature, dtype=float)):
+        joint_by_name[name].armature = float(armature)
+    for name, limit in zip(robot.joint_names, np.asarray(robot.torque_limit, dtype=float)):
+        motor = mjspec.add_actuator()
+        motor.name = f"motor_{name}"
+        motor.target = name
+        motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        motor.gear[0] = 1.0
+        motor.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        motor.ctrlrange = [-float(limit), float(limit)]
+
+    for geom in mjspec.geoms:
+        # Every geom but the floor is the robot's so far. Its visual-only copies (URDF
+        # <visual>, contype = conaffinity = 0) stay out of collisions.
+        if geom.name == "floor":
+            continue
+        if geom.contype or geom.conaffinity:
+            geom.contype, geom.conaffinity = _ROBOT_CONTYPE, _ROBOT_CONAFFINITY
+        geom.material = "robot"
+
+    if frame is not None:
+        body_name, pose = _frame_in_mujoco_body(robot, frame, mjspec)
+        site = mjspec.body(body_name).add_site()
+        site.name = TOOL_SITE
+        site.pos = pose.translation
+        site.quat = _quat_wxyz(pose.rotation)
+        site.size = [0.005, 0.005, 0.005]
+        site.group = 3  # hidden by default in the viewer; rendering it would hide the tool
+        if scene.tool is not None:
+            _add_tool(mjspec.body(body_name), pose, scene.tool)
+
+    for obstacle in scene.obstacles:
+        _add_obstacle(mjspec.worldbody, obstacle)
+
+    try:
+        model = mjspec.compile()
+    except ValueError as exc:  # MuJoCo reports compile problems as ValueError
+        raise SpecError(f"MuJoCo cannot compile the scene: {exc}", scene_loc) from exc
+
+    def jid(name: str) -> int:
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+    joint_ids = [jid(name) for name in robot.joint_names]
+    tool_site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE) if frame else -1
+    return Scene(
+        model=model,
+        qpos_adr=np.array([model.jnt_qposadr[j] for j in joint_ids], dtype=int),
+        dof_adr=np.array([model.jnt_dofadr[j] for j in joint_ids], dtype=int),
+        actuator_ids=np.array(
+            [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{n}") for n in robot.joint_names],
+            dtype=int,
+        ),
+        tool_frame=frame,
+        tool_site=tool_site,
+        tool_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TOOL_GEOM) if scene.tool else -1,
+        tool_body=int(model.site_bodyid[tool_site]) if tool_site >= 0 else -1,
+        obstacle_geoms={o.name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, o.name) for o in scene.obstacles},
+        disturbance_bodies=tuple(
+            mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, d.body) for d in scene.disturbances
+        ),
+        timestep=float(scene.timestep),
+        xml=_to_xml(mjspec),
+    )
+
+
+# --- checks -------------------------------------------------------------------------------
+
+
+def _finite(values: Sequence[float] | None) -> bool:
+    return values is not None and all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+
+
+def _check_scene_numbers(scene: SceneSpec, loc: Location | None, rate: float | None) -> list[Diagnostic]:
+    out = []
+    if not (isinstance(scene.timestep, (int, float)) and 0.0 < scene.timestep <= MAX_TIMESTEP):
+        out.append(
+            Diagnostic(loc, f"scene.timestep must be in (0, {MAX_TIMESTEP * 1e3:g} ms]; got {scene.timestep!r} s")
+        )
+    elif rate is not None and rate > 0:
+        ratio = 1.0 / (rate * scene.timestep)
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
+            out.append(
+                Diagnostic(
+                    loc,
+                    f"the control period 1/{rate:g} Hz = {1e3 / rate:g} ms is not a whole number of "
+                    f"physics steps of {scene.timestep * 1e3:g} ms; choose e.g. timestep: "
+                    f"{1e3 / rate / max(1, math.ceil(ratio)):g} ms",
+                )
+            )
+    if not (isinstance(scene.duration, (int, float)) and math.isfinite(scene.duration) and scene.duration > 0):
+        out.append(Diagnostic(loc, f"scene.duration must be a positive time; got {scene.duration!r}"))
+    return out
+
+
+_TOOL_SIZES = {"sphere": (1,), "box": (1, 3), "cylinder": (2,)}
+_TOOL_SIZE_HELP = {
+    "sphere": "one value (radius)",
+    "box": "three half extents (or one for a cube)",
+    "cylinder": "two values (radius, half length)",
+}
+
+
+def _check_tool(tool: ToolSpec | None, robot, scene_loc: Location | None) -> list[Diagnostic]:
+    if tool is None:
+        return []
+    loc = tool.loc or scene_loc
+    out = []
+    if tool.frame not in robot.frame_names:
+        out.append(Diagnostic(loc, f"unknown tool frame '{tool.frame}'; available: {', '.join(robot.frame_names)}"))
+    if tool.type not in _TOOL_SIZES:
+        out.append(Diagnostic(loc, f"unknown tool type '{tool.type}'; allowed: {', '.join(_TOOL_SIZES)}"))
+    elif not _finite(tool.size) or len(tool.size) not in _TOOL_SIZES[tool.type] or min(tool.size) <= 0:
+        out.append(
+            Diagnostic(
+                loc,
+                f"tool size {list(tool.size)} is not valid for a {tool.type}: give "
+                f"{_TOOL_SIZE_HELP[tool.type]}, all positive (m)",
+            )
+        )
+    if not _finite(tool.offset) or len(tool.offset) != 3:
+        out.append(Diagnostic(loc, f"tool offset must be three finite values (m); got {list(tool.offset)}"))
+    return out
+
+
+def _check_obstacle(obstacle: ObstacleSpec, robot, scene_loc: Location | None) -> list[Diagnostic]:
+    loc = obstacle.loc or scene_loc
+    label = f"obstacle '{obstacle.name}'"
+    out = []
+    if not obstacle.name or not isinstance(obstacle.name, str):
+        out.append(Diagnostic(loc, "an obstacle needs a name"))
+    elif obstacle.name in RESERVED_NAMES or obstacle.name in robot.body_names:
+        out.append(
+            Diagnostic(
+                loc,
+                f"{label}: the name is taken by the scene or the robot "
+                f"({', '.join(RESERVED_NAMES + tuple(robot.body_names))}); choose another",
+            )
+        )
+    if obstacle.type not in ("box", "plane"):
+        out.append(Diagnostic(loc, f"{label}: unknown type '{obstacle.type}'; allowed: box, plane"))
+    if not _finite(obstacle.position) or len(obstacle.position) != 3:
+        out.append(Diagnostic(loc, f"{label}: position must be three finite values (m, world); got {list(obstacle.position)}"))
+    if obstacle.type == "box" and (
+        not _finite(obstacle.size) or len(obstacle.size) not in (1, 3) or min(obstacle.size) <= 0
+    ):
+        out.append(
+            Diagnostic(loc, f"{label}: a box size is three positive half extents (m), or one for a cube; got {list(obstacle.size)}")
+        )
+    if obstacle.type == "plane" and (
+        not _finite(obstacle.normal) or len(obstacle.normal) != 3 or np.linalg.norm(obstacle.normal) < 1e-9
+    ):
+        out.append(Diagnostic(loc, f"{label}: a plane normal is a non-zero vector of three values; got {list(obstacle.normal)}"))
+    if not (isinstance(obstacle.friction, (int, float)) and math.isfinite(obstacle.friction) and obstacle.friction >= 0):
+        out.append(Diagnostic(loc, f"{label}: friction must be a non-negative number; got {obstacle.friction!r}"))
+    return out
+
+
+def _check_unique_obstacle_names(obstacles: Sequence[ObstacleSpec], scene_loc: Location | None) -> list[Diagnostic]:
+    seen: set[str] = set()
+    out = []
+    for obstacle in obstacles:
+        if obstacle.name in seen:
+            out.append(Diagnostic(obstacle.loc or scene_loc, f"obstacle name '{obstacle.name}' is used twice"))
+        seen.add(obstacle.name)
+    return out
+
+
+def _check_disturbance(disturbance, robot, scene_loc: Location | None) -> list[Diagnostic]:
+    loc = disturbance.loc or scene_loc
+    out = []
+    if disturbance.body not in robot.body_names:
+        out.append(
+            Diagnostic(loc, f"unknown disturbance body '{disturbance.body}'; available: {', '.join(robot.body_names)}")
+        )
+    for key in ("force", "torque"):
+        value = getattr(disturbance, key)
+        if not _finite(value) or len(value) != 3:
+            out.append(Diagnostic(loc, f"disturbance {key} must be three finite values (world frame); got {list(value)}"))
+    start, end = disturbance.start, disturbance.end
+    if not (_finite((start, end)) and 0 <= start < end):
+        out.append(Diagnostic(loc, f"disturbance window needs 0 <= start < end; got start {start!r} s, end {end!r} s"))
+    return out
+
+
+# --- building -----------------------------------------------------------------------------
+
+
+def _load_robot_into_scene(robot, robot_loc: Location | None) -> mujoco.MjSpec:
+    static = sim_dir() / SCENE_FILE
+    if not static.is_file():
+        raise ToolchainError(f"the static scene file {static} is missing; reinstall taskdsl")
+    urdf = Path(robot.urdf_path)
+    if not urdf.is_file():
+        raise SpecError(f"robot file not found: {urdf}", robot_loc)
+    try:
+        robot_spec = mujoco.MjSpec.from_file(str(urdf))
+    except ValueError as exc:
+        raise SpecError(f"MuJoCo cannot read the robot file {urdf}: {exc}", robot_loc) from exc
+    scene = mujoco.MjSpec.from_file(str(static))
+    root = robot_spec.worldbody.first_body()
+    if root is None:
+        raise SpecError(f"the robot file {urdf} has no links", robot_loc)
+    # MuJoCo warns (and writes MUJOCO_LOG.TXT) when a spec is attached without a prefix, so
+    # attach under a prefix and give links and joints back the names the spec uses. Other
+    # elements (meshes, materials) keep the prefix, together with the references to them.
+    scene.worldbody.add_frame().attach_body(root, _ATTACH_PREFIX, "")
+    for element in list(scene.bodies) + list(scene.joints):
+        if element.name.startswith(_ATTACH_PREFIX):
+            element.name = element.name[len(_ATTACH_PREFIX) :]
+    return scene
+
+
+def _frame_in_mujoco_body(robot, frame: str, mjspec: mujoco.MjSpec) -> tuple[str, pin.SE3]:
+    """The MuJoCo body that carries a Pinocchio frame, and the frame's pose in that body.
+
+    A Pinocchio frame hangs on a joint; in a URDF that joint's frame is the child link's
+    frame, which is the MuJoCo body that holds the joint. Fixed links (``tool``) thus land
+    in their moving parent link's body, with their fixed offset, in both models.
+    """
+    model = robot.model
+    fid = model.getFrameId(frame)
+    fr = model.frames[fid]
+    if fr.parentJoint == 0:
+        return "world", fr.placement
+    joint_name = model.names[fr.parentJoint]
+    for joint in mjspec.joints:
+        if joint.name == joint_name:
+            return joint.parent.name, fr.placement
+    raise SpecError(f"MuJoCo has no joint '{joint_name}' that frame '{frame}' hangs on")
+
+
+def _add_tool(body: mujoco.MjsBody, frame_pose: pin.SE3, tool: ToolSpec) -> None:
+    geom = body.add_geom()
+    geom.name = TOOL_GEOM
+    kind = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
+    geom.type = kind[tool.type]
+    size = list(tool.size) * 3 if tool.type == "box" and len(tool.size) == 1 else list(tool.size)
+    geom.size = (size + [0.0, 0.0, 0.0])[:3]
+    geom.pos = frame_pose.translation + frame_pose.rotation @ np.asarray(tool.offset, dtype=float)
+    geom.quat = _quat_wxyz(frame_pose.rotation)
+    # Massless: Pinocchio's model (the controller's) has no tool mass either.
+    geom.mass = 0.0
+    geom.density = 0.0
+    # The friction of a contact is the larger of the two geoms'; zero here lets the
+    # obstacle's `friction` decide alone.
+    geom.friction = [0.0, 0.0, 0.0]
+    geom.contype, geom.conaffinity = _ROBOT_CONTYPE, _ROBOT_CONAFFINITY
+    geom.material = "tool"
+
+
+def _add_obstacle(world: mujoco.MjsBody, obstacle: ObstacleSpec) -> None:
+    geom = world.add_geom()
+    geom.name = obstacle.name
+    geom.pos = list(obstacle.position)
+    if obstacle.type == "box":
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        size = list(obstacle.size) * 3 if len(obstacle.size) == 1 else list(obstacle.size)
+        geom.size = size
+    else:
+        geom.type = mujoco.mjtGeom.mjGEOM_PLANE
+        geom.size = [1.0, 1.0, 0.05]  # drawn extent only; a MuJoCo plane collides everywhere
+        geom.quat = _quat_z_to(np.asarray(obstacle.normal, dtype=float))
+    geom.friction = [float(obstacle.friction), 0.0, 0.0]
+    geom.contype, geom.conaffinity = _ENV_CONTYPE, _ENV_CONAFFINITY
+    geom.material = "obstacle"
+
+
+def _quat_wxyz(rotation: np.ndarray) -> np.ndarray:
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, dtype=float).ravel())
+    return quat
+
+
+def _quat_z_to(normal: np.ndarray) -> np.ndarray:
+    """Quaternion (w, x, y, z) turning the z axis onto ``normal``."""
+    quat = np.zeros(4)
+    mujoco.mju_quatZ2Vec(quat, normal / np.linalg.norm(normal))
+    return quat
+
+
+def _to_xml(mjspec: mujoco.MjSpec) -> str:
+    try:
+        return mjspec.to_xml()
+    except ValueError:  # to_xml refuses some attached specs; the XML is only informative
+        return ""

@@ -1,0 +1,508 @@
+"""Consistency checks of a typed spec that need no robot model.
+
+The loader runs these on what it read from YAML; Python users who build a :class:`Spec`
+with the constructors call :func:`check_spec` to get the same messages. Frame names and
+joint counts are checked later, when the spec is bound to a robot.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+import os
+import re
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+from taskdsl.errors import Diagnostic, Location, SpecError
+from taskdsl.spec.types import (
+    FORMAT_VERSION,
+    ROW_NAMES,
+    SOLVERS,
+    STRATEGIES,
+    TASK_TYPES,
+    ControllerSpec,
+    DisturbanceSpec,
+    LimitsSpec,
+    ObstacleSpec,
+    RobotSpec,
+    SceneSpec,
+    Spec,
+    TaskSpec,
+    ToolSpec,
+)
+
+BUILTIN_ROBOTS = ("lwr4",)
+CARTESIAN_TYPES = ("position", "orientation", "pose", "wrench")
+JOINT_TYPES = ("joint_position", "joint_torque")
+OBSTACLE_TYPES = ("box", "plane")
+TOOL_TYPES = ("sphere", "box", "cylinder")
+# Number of `size` values of each tool shape, and what they mean.
+TOOL_SIZES = {"sphere": (1, "radius"), "box": (3, "half extents x, y, z"), "cylinder": (2, "radius, half length")}
+MAX_TIMESTEP = 0.001  # s; the simulation must step at least as fast as 1 kHz
+ORTHONORMAL_TOLERANCE = 1e-9
+IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+class _Collector:
+    """Accumulates diagnostics instead of stopping at the first problem."""
+
+    def __init__(self) -> None:
+        self.diagnostics: list[Diagnostic] = []
+
+    def error(self, location: Location | None, message: str) -> None:
+        self.diagnostics.append(Diagnostic(location, message))
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest choice, or an empty string."""
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
+def one_of(word: str, choices: Iterable[str]) -> str:
+    """``"did you mean ...; allowed: a, b, c"`` tail of an unknown-name message."""
+    choices = list(choices)
+    hint = did_you_mean(word, choices)
+    return f"{hint[2:] + ' ' if hint else ''}allowed: {', '.join(choices)}"
+
+
+def check_spec(spec: Spec) -> None:
+    """Check a whole spec; raise one :class:`SpecError` listing every problem found.
+
+    Raises:
+        SpecError: with one located diagnostic per problem.
+    """
+    diagnostics = spec_diagnostics(spec)
+    if diagnostics:
+        raise SpecError(diagnostics)
+
+
+def spec_diagnostics(spec: Spec) -> list[Diagnostic]:
+    """Every problem of a spec, as a list (empty when the spec is consistent)."""
+    out = _Collector()
+    if spec.version != FORMAT_VERSION:
+        out.error(spec.loc, f"unsupported format version {spec.version!r}; this taskdsl reads version {FORMAT_VERSION}")
+    if not isinstance(spec.name, str) or not IDENTIFIER.match(spec.name):
+        out.error(spec.loc, f"spec name must be an identifier (letters, digits, _), got {spec.name!r}")
+    if not spec.tasks:
+        out.error(spec.loc, "a spec needs at least one task under 'tasks'")
+    diagnostics = out.diagnostics
+    diagnostics += robot_diagnostics(spec.robot, spec.base_dir)
+    diagnostics += controller_diagnostics(spec.controller)
+    diagnostics += limits_diagnostics(spec.limits)
+    for task in spec.tasks:
+        diagnostics += task_diagnostics(task)
+    diagnostics += duplicate_name_diagnostics(spec.tasks, "task")
+    if spec.scene is not None:
+        diagnostics += scene_diagnostics(spec.scene)
+    return diagnostics
+
+
+def duplicate_name_diagnostics(records: Iterable[Any], what: str) -> list[Diagnostic]:
+    """One diagnostic per record whose ``name`` repeats an earlier one."""
+    out = _Collector()
+    first: dict[str, Any] = {}
+    for record in records:
+        name = record.name
+        if not isinstance(name, str) or not name:
+            continue
+        if name in first:
+            earlier = first[name].where("name")
+            where = f" (first defined at line {earlier.line})" if earlier and earlier.line else ""
+            out.error(record.where("name"), f"duplicate {what} name '{name}'{where}; {what} names must be unique")
+        else:
+            first[name] = record
+    return out.diagnostics
+
+
+def robot_diagnostics(robot: RobotSpec, base_dir: str) -> list[Diagnostic]:
+    """A known built-in model, or a URDF file that exists (relative paths: from ``base_dir``)."""
+    out = _Collector()
+    if robot.urdf is not None:
+        if not isinstance(robot.urdf, str) or not robot.urdf:
+            out.error(robot.where("urdf"), "robot 'urdf' must be a file path")
+        else:
+            path = os.path.join(base_dir, os.path.expanduser(robot.urdf))
+            if not os.path.isfile(path):
+                out.error(
+                    robot.where("urdf"),
+                    f"robot file '{robot.urdf}' not found (looked for {os.path.normpath(path)}); "
+                    f"paths are relative to the spec file's folder, or use a built-in robot: {', '.join(BUILTIN_ROBOTS)}",
+                )
+    elif robot.builtin not in BUILTIN_ROBOTS:
+        out.error(
+            robot.where("builtin"),
+            f"unknown robot {robot.builtin!r}; {one_of(str(robot.builtin), BUILTIN_ROBOTS)} (built-in), or {{urdf: path}}",
+        )
+    return out.diagnostics
+
+
+def controller_diagnostics(controller: ControllerSpec) -> list[Diagnostic]:
+    """Rate and stiffness positive, rho >= 0, known strategy and solver."""
+    out = _Collector()
+    _positive(out, controller, "rate", controller.rate, "controller rate (Hz)")
+    _vector_all(out, controller, "stiffness", controller.stiffness, "controller stiffness (Nm/rad)", strict=True)
+    _non_negative(out, controller, "regularization", controller.regularization, "controller regularization rho")
+    if controller.strategy not in STRATEGIES:
+        out.error(controller.where("strategy"), f"unknown strategy {controller.strategy!r}; {one_of(str(controller.strategy), STRATEGIES)}")
+    if controller.solver not in SOLVERS:
+        out.error(controller.where("solver"), f"unknown solver {controller.solver!r}; {one_of(str(controller.solver), SOLVERS)}")
+    return out.diagnostics
+
+
+def limits_diagnostics(limits: LimitsSpec) -> list[Diagnostic]:
+    """Position bounds as lower <= upper; velocity, acceleration and torque limits positive."""
+    out = _Collector()
+    if limits.position is not None:
+        position = limits.position
+        if not (isinstance(position, tuple) and len(position) == 2):
+            out.error(limits.where("position"), "limits position must be a pair [lower, upper]")
+        else:
+            lower, upper = position
+            ok = _vector_finite(out, limits, "position", lower, "lower position limit")
+            ok = _vector_finite(out, limits, "position", upper, "upper position limit") and ok
+            if ok:
+                _check_ordered(out, limits.where("position"), lower, upper, "lower position limit", "upper position limit")
+    for key in ("velocity", "acceleration", "torque"):
+        value = getattr(limits, key)
+        if value is not None:
+            _vector_all(out, limits, key, value, f"{key} limit", strict=True)
+    return out.diagnostics
+
+
+def task_row_names(task: TaskSpec) -> tuple[str, ...] | None:
+    """Names of the task's rows after its subspace, if they can be named without the robot."""
+    if task.subspace is None:
+        return task.full_rows
+    if task.subspace_is_matrix:
+        return None
+    return tuple(task.subspace)
+
+
+def _size_phrase(task: TaskSpec) -> tuple[set[int], str] | None:
+    """Allowed lengths of a target/min/max vector and how to say it, or None if unknown."""
+    full = task.full_rows
+    full_size: int | None = len(full) if full else None
+    if task.subspace is not None and task.subspace_is_matrix and task.subspace and isinstance(task.subspace[0], tuple):
+        full_size = len(task.subspace[0])
+    sub_size = len(task.subspace) if task.subspace is not None else None
+    if full_size is None:
+        return None
+    sizes = {1, full_size} | ({sub_size} if sub_size else set())
+    parts = [f"{full_size} values" + (f" ({', '.join(full)})" if full else "")]
+    if sub_size is not None and sub_size != full_size:
+        names = "" if task.subspace_is_matrix else f" ({', '.join(task.subspace)})"
+        parts.append(f"{sub_size}{names}")
+    if 1 not in (full_size, sub_size):
+        parts.append("1")
+    text = ", ".join(parts[:-1]) + " or " + parts[-1] if len(parts) > 1 else parts[0]
+    return sizes, text
+
+
+def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
+    """Everything that can be checked on one task without the robot model."""
+    out = _Collector()
+    label = f"task '{task.name}'"
+    if not isinstance(task.name, str) or not IDENTIFIER.match(task.name):
+        out.error(task.where("name"), f"task name must be an identifier (letters, digits, _), got {task.name!r}")
+    if task.type not in TASK_TYPES:
+        out.error(task.where("type"), f"unknown task type {task.type!r} in {label}; {one_of(str(task.type), TASK_TYPES)}")
+        return out.diagnostics
+    if isinstance(task.priority, bool) or not isinstance(task.priority, numbers.Integral) or task.priority < 1:
+        out.error(task.where("priority"), f"priority of {label} must be a positive integer (1 is the highest), got {task.priority!r}")
+    _frame_diagnostics(out, task, label)
+    subspace_ok = _subspace_diagnostics(out, task, label)
+    _bounds_diagnostics(out, task, label, subspace_ok)
+    _gain_diagnostics(out, task, label, subspace_ok)
+    if not _is_real(task.weight) or not math.isfinite(task.weight) or task.weight <= 0:
+        out.error(task.where("weight"), f"weight of {label} must be a positive number, got {task.weight!r}")
+    if task.type == "expression":
+        if task.expr is None or (isinstance(task.expr, str) and not task.expr.strip()):
+            out.error(task.where("expr"), f"expression {label} needs 'expr', e.g. expr: \"position(tool).z - position(link4).z\"")
+        elif not isinstance(task.expr, str) and not callable(task.expr):
+            out.error(task.where("expr"), f"'expr' of {label} must be a formula string (or, in Python, a callable)")
+    elif task.expr is not None:
+        out.error(task.where("expr"), f"'expr' is only used by expression tasks, not by the {task.type} {label}")
+    return out.diagnostics
+
+
+def _frame_diagnostics(out: _Collector, task: TaskSpec, label: str) -> None:
+    if task.type in CARTESIAN_TYPES:
+        if task.frame is None:
+            out.error(task.loc, f"{task.type} {label} needs 'frame' (the robot frame it controls, e.g. frame: tool)")
+        elif not isinstance(task.frame, str) or not task.frame:
+            out.error(task.where("frame"), f"'frame' of {label} must be a frame name")
+    elif task.frame is not None:
+        out.error(
+            task.where("frame"),
+            f"'frame' is not used by the {task.type} {label}; only {', '.join(CARTESIAN_TYPES)} tasks take a frame",
+        )
+
+
+def _subspace_diagnostics(out: _Collector, task: TaskSpec, label: str) -> bool:
+    """Check the subspace; True if the later size checks can rely on it."""
+    subspace = task.subspace
+    if subspace is None:
+        return True
+    where = task.where("subspace")
+    if not isinstance(subspace, tuple) or not subspace:
+        out.error(where, f"subspace of {label} must be a non-empty list of row names or a matrix")
+        return False
+    if all(isinstance(row, str) for row in subspace):
+        if task.type == "expression":
+            out.error(where, f"named subspace rows are not available for expression {label}; use an explicit matrix")
+            return False
+        allowed = ROW_NAMES.get(task.type)
+        ok = True
+        for name in subspace:
+            if allowed is not None and name not in allowed:
+                out.error(where, f"unknown row '{name}' in subspace of {task.type} {label}; {one_of(name, allowed)}")
+                ok = False
+        repeated = sorted({name for name in subspace if subspace.count(name) > 1})
+        if repeated:
+            out.error(where, f"subspace of {label} names row(s) {', '.join(repeated)} more than once; each row at most once")
+            ok = False
+        return ok
+    if not all(isinstance(row, tuple) and row and all(_is_real(v) for v in row) for row in subspace):
+        out.error(where, f"subspace of {label} must be row names or a matrix of numbers (a list of rows), not a mix")
+        return False
+    widths = {len(row) for row in subspace}
+    full = task.full_rows
+    if len(widths) != 1:
+        out.error(where, f"subspace matrix of {label} has rows of different lengths ({', '.join(map(str, sorted(widths)))})")
+        return False
+    width = widths.pop()
+    if full is not None and width != len(full):
+        out.error(where, f"subspace matrix of {task.type} {label}: expected {len(full)} columns ({', '.join(full)}), got {width}")
+        return False
+    matrix = np.array(subspace, dtype=float)
+    if not np.all(np.isfinite(matrix)):
+        out.error(where, f"subspace matrix of {label} contains NaN or infinity; only finite numbers are allowed")
+        return False
+    deviation = float(np.max(np.abs(matrix @ matrix.T - np.eye(len(subspace)))))
+    if len(subspace) > width or deviation > ORTHONORMAL_TOLERANCE:
+        out.error(
+            where,
+            f"subspace matrix S of {label} is not orthonormal (max |S S^T - I| = {deviation:.3g}); "
+            f"its rows must be orthonormal directions (tolerance {ORTHONORMAL_TOLERANCE:g})",
+        )
+        return False
+    return True
+
+
+def _bounds_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok: bool) -> None:
+    if task.target is not None and (task.min is not None or task.max is not None):
+        out.error(
+            task.where("target"),
+            f"{label} has both 'target' and 'min'/'max'; use 'target' for an equality task or 'min'/'max' for a range",
+        )
+    if task.target is None and task.min is None and task.max is None:
+        out.error(task.loc, f"{label} has neither 'target' nor 'min'/'max'; give a target or a range")
+    sizes = _size_phrase(task) if subspace_ok else None
+    values: dict[str, tuple] = {}
+    for key in ("target", "min", "max"):
+        value = getattr(task, key)
+        if value is None or (key == "target" and value == "initial"):
+            continue
+        if isinstance(value, str):
+            allowed = "'initial' or numbers" if key == "target" else "numbers"
+            out.error(task.where(key), f"'{key}' of {label} must be {allowed}, got {value!r}")
+            continue
+        if not _vector_finite(out, task, key, value, f"'{key}' of {label}"):
+            continue
+        if sizes is not None and len(value) not in sizes[0]:
+            out.error(task.where(key), f"'{key}' of {task.type} {label}: expected {sizes[1]}, got {len(value)}")
+            continue
+        values[key] = value
+    if "min" in values and "max" in values:
+        _check_ordered(out, task.where("min"), values["min"], values["max"], "min", "max", task_row_names(task))
+
+
+def _gain_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok: bool) -> None:
+    gain = task.gain
+    where = task.where("gain")
+    rows = task.dimension if subspace_ok else None
+    if task.type == "expression" and task.subspace is None:
+        rows = None
+    if _is_real(gain):
+        if not math.isfinite(gain):
+            out.error(where, f"gain of {label} must be finite, got {gain!r}")
+        elif gain < 0:
+            out.error(where, f"gain of {label} must be >= 0, got {gain:g}; a negative gain drives the task away")
+        return
+    if not isinstance(gain, tuple) or not gain:
+        out.error(where, f"gain of {label} must be a number, a per-row list or a square matrix")
+        return
+    if all(isinstance(row, tuple) for row in gain):
+        if not all(_is_real(v) for row in gain for v in row):
+            out.error(where, f"gain matrix of {label} must contain numbers only")
+            return
+        shape = f"{len(gain)}x{'/'.join(sorted({str(len(row)) for row in gain}))}"
+        if any(len(row) != len(gain) for row in gain):
+            out.error(where, f"gain matrix of {label} must be square, got {shape}")
+            return
+        if rows is not None and len(gain) != rows:
+            out.error(where, f"gain matrix of {label} must be square of the task dimension: expected {rows}x{rows}, got {shape}")
+            return
+        matrix = np.array(gain, dtype=float)
+        if not np.all(np.isfinite(matrix)):
+            out.error(where, f"gain matrix of {label} contains NaN or infinity; only finite numbers are allowed")
+        elif np.min(np.linalg.eigvalsh((matrix + matrix.T) / 2)) < -1e-12:
+            out.error(where, f"gain matrix of {label} must be positive semidefinite (no negative gains)")
+        return
+    if not _vector_finite(out, task, "gain", gain, f"gain of {label}"):
+        return
+    if rows is not None and len(gain) not in (1, rows):
+        out.error(where, f"gain of {task.type} {label}: expected {rows} values (one per row) or 1, got {len(gain)}")
+    elif any(v < 0 for v in gain):
+        out.error(where, f"gain of {label} must be >= 0 in every row, got {', '.join(f'{v:g}' for v in gain)}")
+
+
+def scene_diagnostics(scene: SceneSpec) -> list[Diagnostic]:
+    """Scene timing, tool shape, obstacles and disturbance windows."""
+    out = _Collector()
+    if scene.initial is not None:
+        _vector_finite(out, scene, "initial", scene.initial, "initial configuration")
+    _positive(out, scene, "duration", scene.duration, "scene duration (s)")
+    if _positive(out, scene, "timestep", scene.timestep, "scene timestep (s)") and scene.timestep > MAX_TIMESTEP:
+        out.error(scene.where("timestep"), f"scene timestep must be at most {MAX_TIMESTEP * 1000:g} ms, got {scene.timestep * 1000:g} ms")
+    if scene.tool is not None:
+        _tool(out, scene.tool)
+    for obstacle in scene.obstacles:
+        _obstacle(out, obstacle)
+    out.diagnostics += duplicate_name_diagnostics(scene.obstacles, "obstacle")
+    for disturbance in scene.disturbances:
+        _disturbance(out, disturbance)
+    return out.diagnostics
+
+
+def _tool(out: _Collector, tool: ToolSpec) -> None:
+    if not isinstance(tool.frame, str) or not tool.frame:
+        out.error(tool.where("frame"), "tool 'frame' must be a frame name")
+    if tool.type not in TOOL_TYPES:
+        out.error(tool.where("type"), f"unknown tool type {tool.type!r}; {one_of(str(tool.type), TOOL_TYPES)}")
+    elif _vector_all(out, tool, "size", tool.size, "tool size", strict=True):
+        count, meaning = TOOL_SIZES[tool.type]
+        if len(tool.size) != count:
+            out.error(tool.where("size"), f"size of a {tool.type} tool: expected {count} value(s) ({meaning}), got {len(tool.size)}")
+    _sized(out, tool, "offset", tool.offset, 3, "tool offset (x, y, z)")
+
+
+def _obstacle(out: _Collector, obstacle: ObstacleSpec) -> None:
+    if not isinstance(obstacle.name, str) or not IDENTIFIER.match(obstacle.name):
+        out.error(obstacle.where("name"), f"obstacle name must be an identifier (letters, digits, _), got {obstacle.name!r}")
+    if obstacle.type not in OBSTACLE_TYPES:
+        out.error(obstacle.where("type"), f"unknown obstacle type {obstacle.type!r}; {one_of(str(obstacle.type), OBSTACLE_TYPES)}")
+    _sized(out, obstacle, "position", obstacle.position, 3, "obstacle position (x, y, z)")
+    if obstacle.type == "box" and _sized(out, obstacle, "size", obstacle.size, 3, "box size (half extents x, y, z)"):
+        if any(v <= 0 for v in obstacle.size):
+            out.error(obstacle.where("size"), f"box half extents must be > 0, got {', '.join(f'{v:g}' for v in obstacle.size)}")
+    if obstacle.type == "plane" and _sized(out, obstacle, "normal", obstacle.normal, 3, "plane normal (x, y, z)"):
+        if math.hypot(*obstacle.normal) < 1e-12:
+            out.error(obstacle.where("normal"), "plane normal must not be the zero vector")
+    _non_negative(out, obstacle, "friction", obstacle.friction, "obstacle friction")
+
+
+def _disturbance(out: _Collector, disturbance: DisturbanceSpec) -> None:
+    if not isinstance(disturbance.body, str) or not disturbance.body:
+        out.error(disturbance.where("body"), "disturbance 'body' must be a robot body name")
+    _sized(out, disturbance, "force", disturbance.force, 3, "disturbance force (fx, fy, fz)")
+    _sized(out, disturbance, "torque", disturbance.torque, 3, "disturbance torque (tx, ty, tz)")
+    start_ok = _non_negative(out, disturbance, "start", disturbance.start, "disturbance start (s)")
+    end_ok = _finite(out, disturbance, "end", disturbance.end, "disturbance end (s)")
+    if start_ok and end_ok and disturbance.end <= disturbance.start:
+        out.error(
+            disturbance.where("end"),
+            f"disturbance end ({disturbance.end:g} s) must be after its start ({disturbance.start:g} s)",
+        )
+
+
+# -- small value checks ------------------------------------------------------------------
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _finite(out: _Collector, record: Any, key: str, value: Any, what: str) -> bool:
+    if not _is_real(value):
+        out.error(record.where(key), f"{what} must be a number, got {value!r}")
+        return False
+    if not math.isfinite(value):
+        out.error(record.where(key), f"{what} must be finite, got {value!r}; NaN and infinity are not allowed")
+        return False
+    return True
+
+
+def _positive(out: _Collector, record: Any, key: str, value: Any, what: str) -> bool:
+    if not _finite(out, record, key, value, what):
+        return False
+    if value <= 0:
+        out.error(record.where(key), f"{what} must be > 0, got {value:g}")
+        return False
+    return True
+
+
+def _non_negative(out: _Collector, record: Any, key: str, value: Any, what: str) -> bool:
+    if not _finite(out, record, key, value, what):
+        return False
+    if value < 0:
+        out.error(record.where(key), f"{what} must be >= 0, got {value:g}")
+        return False
+    return True
+
+
+def _vector_finite(out: _Collector, record: Any, key: str, value: Any, what: str) -> bool:
+    if not isinstance(value, tuple) or not value or not all(_is_real(v) for v in value):
+        out.error(record.where(key), f"{what} must be a number or a non-empty list of numbers, got {value!r}")
+        return False
+    if not all(math.isfinite(v) for v in value):
+        out.error(record.where(key), f"{what} must be finite; NaN and infinity are not allowed")
+        return False
+    return True
+
+
+def _vector_all(out: _Collector, record: Any, key: str, value: Any, what: str, strict: bool) -> bool:
+    """A finite vector whose entries are all > 0 (``strict``) or >= 0."""
+    if not _vector_finite(out, record, key, value, what):
+        return False
+    bad = [v for v in value if (v <= 0 if strict else v < 0)]
+    if bad:
+        out.error(record.where(key), f"{what} must be {'>' if strict else '>='} 0, got {', '.join(f'{v:g}' for v in bad)}")
+        return False
+    return True
+
+
+def _sized(out: _Collector, record: Any, key: str, value: Any, size: int, what: str) -> bool:
+    if not _vector_finite(out, record, key, value, what):
+        return False
+    if len(value) != size:
+        out.error(record.where(key), f"{what}: expected {size} values, got {len(value)}")
+        return False
+    return True
+
+
+def _check_ordered(
+    out: _Collector,
+    where: Location | None,
+    lower: tuple,
+    upper: tuple,
+    lower_name: str,
+    upper_name: str,
+    row_names: tuple[str, ...] | None = None,
+) -> None:
+    """Report rows where ``lower > upper`` (vectors of equal length, or one of length 1)."""
+    if len(lower) != len(upper) and 1 not in (len(lower), len(upper)):
+        out.error(where, f"{lower_name} has {len(lower)} values but {upper_name} has {len(upper)}; give both in the same rows")
+        return
+    count = max(len(lower), len(upper))
+    lows = lower * count if len(lower) == 1 else lower
+    highs = upper * count if len(upper) == 1 else upper
+    for index, (low, high) in enumerate(zip(lows, highs)):
+        if low > high:
+            row = f" in row {row_names[index]}" if row_names and len(row_names) == count else (f" in row {index + 1}" if count > 1 else "")
+            out.error(where, f"{lower_name} ({low:g}) > {upper_name} ({high:g}){row}; {lower_name} must be <= {upper_name}")
+            return

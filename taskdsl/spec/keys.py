@@ -1,0 +1,107 @@
+"""The keys of each section of the spec format, in file order, with their documentation.
+
+One table serves the loader (which keys are allowed, which are required), the dumper (the
+order keys are written in) and the JSON Schema (the description of every key).
+"""
+
+from __future__ import annotations
+
+from taskdsl.spec.units import Dimension
+
+# section -> key -> description. Order is the order of keys in dumped files.
+KEYS: dict[str, dict[str, str]] = {
+    "spec": {
+        "taskdsl": "Format version of this file; must be 1.",
+        "name": "Name of the spec (an identifier: letters, digits, _); names the generated controller.",
+        "robot": "The robot: a built-in model name (lwr4) or {urdf: path} with a path relative to this file.",
+        "controller": "Controller settings: rate, joint stiffness K, regularization rho, strategy, QP solver.",
+        "limits": "Joint safety bounds, above every task; a missing key takes the robot model's value.",
+        "tasks": "The task hierarchy: a list of tasks, each with a priority (1 is the highest).",
+        "scene": "Simulation scene (read only by `taskdsl sim`): initial configuration, tool, obstacles, disturbances.",
+    },
+    "robot": {
+        "urdf": "Path of a URDF file, relative to the spec file's folder (or absolute).",
+    },
+    "controller": {
+        "rate": "Control rate in Hz (e.g. 500 or '500 Hz'); the control period is T = 1/rate.",
+        "stiffness": "Joint impedance stiffness K in Nm/rad: one value for all joints or one per joint.",
+        "regularization": "Regularization rho >= 0 of the virtual joint velocities in each QP level.",
+        "strategy": "How the hierarchy is solved: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc.",
+        "solver": "QP solver of the generated controller: daqp.",
+    },
+    "limits": {
+        "position": "Joint position bounds [lower, upper] (angles; each a number or a per-joint list), or one number for +-value.",
+        "velocity": "Joint velocity limit (symmetric), angular velocity: one value or one per joint, e.g. '20 deg/s'.",
+        "acceleration": "Joint acceleration limit (symmetric), e.g. '1000 deg/s^2': one value or one per joint.",
+        "torque": "Joint torque limit (symmetric) in Nm: one value or one per joint.",
+    },
+    "task": {
+        "name": "Unique task name (an identifier: letters, digits, _).",
+        "type": "Task type: joint_position, position, orientation, pose, wrench, joint_torque or expression.",
+        "priority": "Priority level, a positive integer; 1 is the highest. Tasks of equal priority share one level.",
+        "frame": "Robot frame of a position, orientation, pose or wrench task (e.g. tool).",
+        "subspace": (
+            "Rows of the task to control: named rows (x y z / rx ry rz / fx fy fz tx ty tz / joint names) "
+            "or an explicit matrix S whose rows are orthonormal directions. Default: all rows."
+        ),
+        "target": "Equality task: the value to reach (sets min = max), or 'initial' for the value at the start.",
+        "min": "Lower bound of a range (inequality) task; omit for a one-sided range.",
+        "max": "Upper bound of a range (inequality) task; omit for a one-sided range.",
+        "gain": "Convergence gain Lambda in 1/s: a scalar, one value per row, or a square matrix (rows x rows).",
+        "weight": "Relative weight (> 0) of this task among the tasks that share its priority. Default 1.",
+        "expr": "Formula of an expression task over robot quantities, e.g. 'position(tool).z - position(link4).z'.",
+    },
+    "scene": {
+        "initial": "Joint configuration at t = 0 (angles, one per joint; one value for all). Default: zeros.",
+        "duration": "Simulated time in s (e.g. '10 s').",
+        "timestep": "Physics time step in s, at most 1 ms (e.g. '1 ms').",
+        "tool": "Tool geometry fixed to a robot frame: the contact point of force tasks.",
+        "obstacles": "Static obstacles: boxes and planes.",
+        "disturbances": "External forces and torques applied to robot bodies during time windows.",
+    },
+    "tool": {
+        "frame": "Robot frame the tool is fixed to (e.g. tool).",
+        "type": "Tool shape: sphere, box or cylinder.",
+        "size": "Sphere: radius; box: half extents x, y, z; cylinder: radius, half length (lengths).",
+        "offset": "Position of the tool centre in the frame [x, y, z] (lengths).",
+    },
+    "obstacle": {
+        "name": "Unique obstacle name (an identifier).",
+        "type": "Obstacle type: box or plane.",
+        "position": "Centre of a box, or a point of a plane, in world coordinates [x, y, z] (lengths).",
+        "size": "Half extents of a box [x, y, z] (lengths); ignored for a plane.",
+        "normal": "Normal of a plane in world coordinates [x, y, z]; ignored for a box.",
+        "friction": "Sliding friction coefficient (>= 0).",
+    },
+    "disturbance": {
+        "body": "Robot body the disturbance acts on (e.g. link7).",
+        "force": "Force in world coordinates [fx, fy, fz] (N).",
+        "torque": "Torque in world coordinates [tx, ty, tz] (Nm).",
+        "start": "Start time in s.",
+        "end": "End time in s (after start).",
+    },
+}
+
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "spec": ("taskdsl", "name", "tasks"),
+    "robot": ("urdf",),
+    "task": ("name", "type"),
+    "obstacle": ("name", "type"),
+    "disturbance": ("body",),
+}
+
+# Unit kind of each row of a task's value (joint tasks: every joint).
+ROW_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
+    "joint_position": (Dimension.ANGLE,),
+    "position": (Dimension.LENGTH,) * 3,
+    "orientation": (Dimension.ANGLE,) * 3,
+    "pose": (Dimension.LENGTH,) * 3 + (Dimension.ANGLE,) * 3,
+    "wrench": (Dimension.FORCE,) * 3 + (Dimension.TORQUE,) * 3,
+    "joint_torque": (Dimension.TORQUE,),
+    "expression": (Dimension.ANY,),
+}
+
+
+def unique(dimensions: tuple[Dimension, ...]) -> tuple[Dimension, ...]:
+    """The distinct dimensions, in order."""
+    return tuple(dict.fromkeys(dimensions))

@@ -1,0 +1,160 @@
+"""JSON Schema (draft 2020-12) of the spec format, for editors' YAML language servers.
+
+The schema is generated from the same key table the loader uses
+(:data:`taskdsl.spec.keys.KEYS`), so every key carries its description. It checks shapes
+and unit strings; the loader remains the authority for everything else (sizes that depend
+on the task type, min <= max, orthonormal subspaces, ...).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from taskdsl.spec.check import BUILTIN_ROBOTS, CARTESIAN_TYPES, OBSTACLE_TYPES, TOOL_TYPES
+from taskdsl.spec.keys import KEYS, REQUIRED, ROW_DIMENSIONS, unique
+from taskdsl.spec.types import FORMAT_VERSION, SOLVERS, STRATEGIES, TASK_TYPES
+from taskdsl.spec.units import Dimension, describe_allowed, quantity_pattern
+
+SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+SCHEMA_ID = f"urn:taskdsl:spec:{FORMAT_VERSION}"
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of a taskdsl spec file, as a JSON-serializable dict."""
+    angle, length = (Dimension.ANGLE,), (Dimension.LENGTH,)
+    return {
+        "$schema": SCHEMA_DIALECT,
+        "$id": SCHEMA_ID,
+        "title": "taskdsl spec",
+        "description": (
+            "A robot task specification compiled by taskdsl into a C controller (hierarchical QP). "
+            "Quantities are SI numbers or strings with units, e.g. '120 deg', '20 deg/s', '5 mm', '15 Nm'."
+        ),
+        **_object("spec", {
+            "taskdsl": {"const": FORMAT_VERSION},
+            "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+            "robot": {"anyOf": [
+                {"type": "string", "enum": list(BUILTIN_ROBOTS)},
+                _object("robot", {"urdf": {"type": "string", "minLength": 1}}),
+            ]},
+            "controller": _object("controller", {
+                "rate": _quantity((Dimension.FREQUENCY,)),
+                "stiffness": _vector((Dimension.STIFFNESS,)),
+                "regularization": {"type": "number", "minimum": 0},
+                "strategy": {"enum": list(STRATEGIES)},
+                "solver": {"enum": list(SOLVERS)},
+            }),
+            "limits": _object("limits", {
+                "position": {"anyOf": [
+                    _quantity(angle),
+                    {"type": "array", "minItems": 2, "maxItems": 2, "items": _vector(angle)},
+                    {"type": "null"},
+                ]},
+                "velocity": _nullable(_vector((Dimension.ANGULAR_VELOCITY,))),
+                "acceleration": _nullable(_vector((Dimension.ANGULAR_ACCELERATION,))),
+                "torque": _nullable(_vector((Dimension.TORQUE,))),
+            }),
+            "tasks": {"type": "array", "minItems": 1, "items": _task()},
+            "scene": _nullable(_scene()),
+        }),
+    }
+
+
+def _object(section: str, properties: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """A closed object of one spec section, each property described from the key table."""
+    described = {key: {"description": KEYS[section][key], **schema} for key, schema in properties.items()}
+    missing = set(KEYS[section]) - set(described)
+    if missing:  # a key added to the table without a schema: a bug in this module
+        raise RuntimeError(f"schema of section '{section}' lacks keys {sorted(missing)}")
+    result: dict[str, Any] = {"type": "object", "properties": described, "additionalProperties": False}
+    if REQUIRED.get(section):
+        result["required"] = list(REQUIRED[section])
+    return result
+
+
+def _quantity(dimensions: tuple[Dimension, ...]) -> dict[str, Any]:
+    if dimensions == (Dimension.DIMENSIONLESS,):
+        return {"type": "number"}
+    return {
+        "anyOf": [{"type": "number"}, {"type": "string", "pattern": quantity_pattern(dimensions)}],
+        "$comment": describe_allowed(dimensions),
+    }
+
+
+def _vector(dimensions: tuple[Dimension, ...]) -> dict[str, Any]:
+    item = _quantity(dimensions)
+    return {"anyOf": [item, {"type": "array", "minItems": 1, "items": item}]}
+
+
+def _nullable(schema: dict[str, Any]) -> dict[str, Any]:
+    return {"anyOf": [schema, {"type": "null"}]}
+
+
+def _task() -> dict[str, Any]:
+    every_unit = unique(tuple(dim for dims in ROW_DIMENSIONS.values() for dim in dims))
+    bound = _nullable(_vector(every_unit))
+    number_rows = {"type": "array", "minItems": 1, "items": {"type": "array", "minItems": 1, "items": {"type": "number"}}}
+    task = _object("task", {
+        "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+        "type": {"enum": list(TASK_TYPES)},
+        "priority": {"type": "integer", "minimum": 1},
+        "frame": {"type": ["string", "null"]},
+        "subspace": {"anyOf": [
+            {"type": "string"},
+            {"type": "array", "minItems": 1, "items": {"type": "string"}},
+            number_rows,
+        ]},
+        "target": {"anyOf": [{"const": "initial"}, bound]},
+        "min": bound,
+        "max": bound,
+        "gain": {"anyOf": [_vector((Dimension.RATE,)), number_rows]},
+        "weight": {"type": "number", "exclusiveMinimum": 0},
+        "expr": {"type": ["string", "null"]},
+    })
+    # Per task type: the units its values take, and whether it needs a frame.
+    rules = []
+    for task_type, dims in ROW_DIMENSIONS.items():
+        if task_type == "expression":
+            rules.append({"if": _type_is(task_type), "then": {"required": ["expr"]}})
+            continue
+        values = _nullable(_vector(unique(dims)))
+        then: dict[str, Any] = {"properties": {"target": {"anyOf": [{"const": "initial"}, values]}, "min": values, "max": values}}
+        if task_type in CARTESIAN_TYPES:
+            then["required"] = ["frame"]
+        rules.append({"if": _type_is(task_type), "then": then})
+    task["allOf"] = rules
+    return task
+
+
+def _type_is(task_type: str) -> dict[str, Any]:
+    return {"properties": {"type": {"const": task_type}}, "required": ["type"]}
+
+
+def _scene() -> dict[str, Any]:
+    length, point = (Dimension.LENGTH,), {"type": "array", "minItems": 3, "maxItems": 3}
+    return _object("scene", {
+        "initial": _nullable(_vector((Dimension.ANGLE,))),
+        "duration": _quantity((Dimension.TIME,)),
+        "timestep": _quantity((Dimension.TIME,)),
+        "tool": _nullable(_object("tool", {
+            "frame": {"type": "string"},
+            "type": {"enum": list(TOOL_TYPES)},
+            "size": _vector(length),
+            "offset": {**point, "items": _quantity(length)},
+        })),
+        "obstacles": _nullable({"type": "array", "items": _object("obstacle", {
+            "name": {"type": "string"},
+            "type": {"enum": list(OBSTACLE_TYPES)},
+            "position": {**point, "items": _quantity(length)},
+            "size": {**point, "items": _quantity(length)},
+            "normal": {**point, "items": {"type": "number"}},
+            "friction": {"type": "number", "minimum": 0},
+        })}),
+        "disturbances": _nullable({"type": "array", "items": _object("disturbance", {
+            "body": {"type": "string"},
+            "force": {**point, "items": _quantity((Dimension.FORCE,))},
+            "torque": {**point, "items": _quantity((Dimension.TORQUE,))},
+            "start": _quantity((Dimension.TIME,)),
+            "end": _quantity((Dimension.TIME,)),
+        })}),
+    })

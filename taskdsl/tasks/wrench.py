@@ -1,0 +1,33 @@
+"""Static wrench at a frame under the stiffness relation (Lutscher & Cheng, Table I).
+
+tau = K (q_v - q) = J(q)^T h  gives  h = (J^T)^+ K (q_v - q) and A = (J^T)^+ K, with J the
+world-aligned Jacobian at the *measured* q. h is the wrench the robot exerts on its
+environment, [f; m] in world axes at the frame's origin. The pseudo-inverse is damped,
+(J J^T + mu^2 I)^-1 J with mu = 1e-3, so the estimate stays bounded at singularities
+(where it is unreliable, as the paper warns).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from taskdsl.spec.types import ROW_NAMES
+from taskdsl.tasks.base import Task
+
+DAMPING = 1e-3
+
+
+class WrenchTask(Task):
+    row_names = ROW_NAMES["wrench"]
+
+    def _map(self) -> ca.SX:
+        jacobian = self.context.kinematics.jacobian(self.spec.frame, self.context.q)
+        gram = ca.mtimes(jacobian, jacobian.T) + DAMPING**2 * ca.SX.eye(6)
+        return ca.mtimes(ca.solve(gram, jacobian), ca.diag(self.context.stiffness))
+
+    def compute_value(self) -> ca.SX:
+        self._a = self._map()
+        return ca.mtimes(self._a, self.context.q_v - self.context.q)
+
+    def compute_jacobian(self, value: ca.SX) -> ca.SX:
+        return self._a
