@@ -26,10 +26,14 @@ tasks:
   - {name: reach, priority: 3, type: position, frame: tool, subspace: [y, z], target: [0.8, 0.0, 0.3], gain: 3}
   - {name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}
 scene:
-  initial: [0, 30 deg, 0, -60 deg, 0, 60 deg, 0]
+  # Tool pointing along +x, 0.13 m in front of the wall, off the target in y and z.
+  initial: [25 deg, -18 deg, 0, 100 deg, 45 deg, 38 deg, -38 deg]
   duration: 10 s
+  timestep: 1 ms
   tool: {frame: tool, type: sphere, size: 0.02}
   obstacles:
-    # A wall whose face at x = 0.7 m lies between the start and the reach target.
-    - {name: wall, type: box, position: [0.85, 0.0, 0.4], size: [0.15, 0.5, 0.4]}
+    # A wall whose face at x = 0.65 m lies between the start and the reach target
+    # (x = 0.8 m is inside it). Low friction, so that the tool can slide along the face
+    # while y and z converge.
+    - {name: wall, type: box, position: [0.8, 0.0, 0.4], size: [0.15, 0.5, 0.4], friction: 0.1}
   disturbances: []

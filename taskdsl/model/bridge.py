@@ -9,9 +9,9 @@ Two ways to get them, with the same outputs:
   ``${TASKDSL_CACHE:-~/.cache/taskdsl}/bridge-<key>/``; the functions it writes for a robot
   are cached under ``functions-<key>/`` next to it.
 
-Both caches are filled in a temporary folder that is then renamed into place, so that two
-processes building at once never see a half-written entry (the loser of the race discards
-its copy).
+Both caches are filled in a temporary folder that is then renamed into place, so that no
+process ever sees a half-written entry; a lock file makes a second process wait for the
+first one's build instead of repeating it.
 
 The functions (all of q, shape (nq, 1)):
 
@@ -22,6 +22,7 @@ The functions (all of q, shape (nq, 1)):
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import shutil
@@ -39,8 +40,8 @@ from taskdsl.errors import ToolchainError
 from taskdsl.resources import codegen_dir
 
 # The flags FACTS.md verified for the pin 4.1 and casadi 3.8 wheels: Pinocchio's headers need
-# the larger Boost.MPL/Fusion limits; -O1 keeps the (template-heavy) build near 70 s on two
-# cores while the program itself runs only once per robot.
+# the larger Boost.MPL/Fusion limits; the build is dominated by
+# the C++ front end (about 2 min on this kind of machine; -O0 is no faster).
 CXX = "g++"
 CXXFLAGS = (
     "-std=c++17",
@@ -176,7 +177,7 @@ def ensure_bridge() -> Path:
 
     def build(tmp: Path) -> None:
         source = codegen_dir() / "bridge" / BRIDGE_SOURCE
-        print("taskdsl: building the Pinocchio-casadi bridge (one time, about 70 s)...", file=sys.stderr, flush=True)
+        print("taskdsl: building the Pinocchio-casadi bridge (one time, about 2 minutes)...", file=sys.stderr, flush=True)
         start = time.monotonic()
         proc = subprocess.run(_compile_command(source, tmp / BRIDGE_EXE), capture_output=True, text=True, check=False)
         if proc.returncode != 0:
@@ -224,18 +225,24 @@ def _build_atomically(final: Path, build: Callable[[Path], None]) -> None:
     if final.is_dir():
         return
     final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
-    try:
-        build(tmp)
+    with open(final.parent / f".{final.name}.lock", "w") as lock:
+        # A second process (CI beside a user) waits here instead of compiling the same thing
+        # on the same two cores; the rename below still guards file systems without flock.
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if final.is_dir():
+            return
+        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
         try:
-            # rename(2) of a folder onto an existing non-empty folder fails: if another
-            # process finished first, keep its copy (same inputs, same content).
-            os.rename(tmp, final)
-        except OSError:
-            if not final.is_dir():
-                raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            build(tmp)
+            try:
+                # rename(2) of a folder onto an existing non-empty folder fails: if another
+                # process finished first, keep its copy (same inputs, same content).
+                os.rename(tmp, final)
+            except OSError:
+                if not final.is_dir():
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _tail(text: str, lines: int = 30) -> str:

@@ -169,7 +169,7 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
     try:
         data = path.read_bytes()
     except FileNotFoundError:
-        raise SpecError(_alternatives(f"robot file '{path}' not found"), loc) from None
+        raise SpecError(_alternatives(f"robot file not found: {path}"), loc) from None
     except OSError as exc:
         raise SpecError(_alternatives(f"cannot read robot file '{path}': {exc.strerror}"), loc) from None
 

@@ -135,6 +135,7 @@ class SimLog:
 
     def _csv_columns(self) -> tuple[list[str], list[np.ndarray]]:
         joints = list(self.meta.get("joint_names", ()))
+        task_rows = self.meta.get("task_rows", {})
         header: list[str] = []
         columns: list[np.ndarray] = []
         for key, value in self.arrays.items():
@@ -147,6 +148,8 @@ class SimLog:
                 names = [f"{key}[{r}]" for r in WRENCH_ROWS]
             elif key == "tool_position":
                 names = [f"{key}[{r}]" for r in ("x", "y", "z")]
+            elif key.startswith("task/") and len(task_rows.get(key.split("/")[1], ())) == value.shape[1]:
+                names = [f"{key}[{r}]" for r in task_rows[key.split("/")[1]]]
             else:
                 names = [f"{key}[{i}]" for i in range(value.shape[1])]
             header += names
@@ -157,11 +160,14 @@ class SimLog:
 class LogBuffer:
     """Preallocated per-step storage that :func:`taskdsl.sim.run.simulate` fills.
 
-    The task and level sizes are only known from the controller's first answer, so the task
-    and slack arrays are allocated on the first :meth:`record_controller` call.
+    With a compiled controller's ``manifest`` (task and level offsets into its flat output
+    rows) the task values, bounds and slacks are stored as flat rows per step and split into
+    ``task/NAME/...`` and ``slack/I`` at :meth:`finish`; that keeps the per-step cost to a
+    few array copies. Without one, they are read from ``result.tasks`` / ``result.slacks``
+    and the arrays are allocated at the first :meth:`record_controller` call.
     """
 
-    def __init__(self, steps: int, n: int, meta: dict[str, Any]):
+    def __init__(self, steps: int, n: int, meta: dict[str, Any], manifest: dict[str, Any] | None = None):
         self.steps = steps
         self.rows = 0
         self.meta = meta
@@ -181,9 +187,22 @@ class LogBuffer:
             "tool_position": z(3),
             "status": np.zeros(steps, dtype=np.int32),
         }
+        self._layout = None
+        if manifest is not None and "tasks" in manifest and "levels" in manifest and "rows" in manifest:
+            rows = int(manifest["rows"])
+            self._layout = (
+                [(t["name"], int(t["offset"]), int(t["dim"])) for t in manifest["tasks"]],
+                [(int(lv["offset"]), int(lv["dim"])) for lv in manifest["levels"]],
+            )
+            self._flat = {key: z(rows) for key in ("sigma", "sigma_lower", "sigma_upper", "slack")}
+            self._level_status = np.zeros((steps, len(manifest["levels"])), dtype=np.int32)
+            self.meta["task_names"] = [name for name, _, _ in self._layout[0]]
+            self.meta["task_rows"] = {t["name"]: list(t.get("rows", ())) for t in manifest["tasks"]}
+            self.meta["levels"] = len(manifest["levels"])
+        else:
+            self._level_status = None
         self._task_keys: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
         self._slacks: list[np.ndarray] = []
-        self._level_status: np.ndarray | None = None
 
     def _allocate(self, result) -> None:
         names = tuple(result.tasks)
@@ -202,17 +221,24 @@ class LogBuffer:
             self.arrays[f"slack/{i}"] = a
             self._slacks.append(a)
         self._level_status = np.zeros((self.steps, len(result.level_status)), dtype=np.int32)
-        self.arrays["level_status"] = self._level_status
 
     def record_controller(self, k: int, result) -> None:
         """Store the controller's answer of step ``k`` (a ``StepResult``)."""
-        if self._level_status is None:
-            self._allocate(result)
         a = self.arrays
         a["qdot_v"][k] = result.qdot_v
         a["qdot_v_lower"][k] = result.joint_velocity_lower
         a["qdot_v_upper"][k] = result.joint_velocity_upper
         a["status"][k] = result.status
+        if self._layout is not None:
+            flat = self._flat
+            flat["sigma"][k] = result.sigma
+            flat["sigma_lower"][k] = result.sigma_lower
+            flat["sigma_upper"][k] = result.sigma_upper
+            flat["slack"][k] = result.slack
+            self._level_status[k] = result.level_status
+            return
+        if self._level_status is None:
+            self._allocate(result)
         self._level_status[k] = result.level_status
         tasks = result.tasks
         for name, value, lower, upper in self._task_keys:
@@ -227,4 +253,17 @@ class LogBuffer:
         """The log of the first ``rows`` steps, with ``completed`` / ``error`` in the metadata."""
         self.meta["completed"] = completed
         self.meta["error"] = error
-        return SimLog({k: v[:rows].copy() for k, v in self.arrays.items()}, self.meta)
+        arrays = {k: v[:rows].copy() for k, v in self.arrays.items()}
+        if self._level_status is not None:
+            arrays["level_status"] = self._level_status[:rows].copy()
+        if self._layout is not None:
+            tasks, levels = self._layout
+            flat = self._flat
+            for name, offset, dim in tasks:
+                cols = slice(offset, offset + dim)
+                arrays[f"task/{name}/value"] = flat["sigma"][:rows, cols].copy()
+                arrays[f"task/{name}/lower"] = flat["sigma_lower"][:rows, cols].copy()
+                arrays[f"task/{name}/upper"] = flat["sigma_upper"][:rows, cols].copy()
+            for i, (offset, dim) in enumerate(levels):
+                arrays[f"slack/{i}"] = flat["slack"][:rows, offset : offset + dim].copy()
+        return SimLog(arrays, self.meta)

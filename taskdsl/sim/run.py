@@ -144,12 +144,21 @@ class ImpedanceArm:
         self.period = float(control_period)
         self.substeps = max(1, int(round(control_period / self.model.opt.timestep)))
         self._qa, self._va, self._act = scene.qpos_adr, scene.dof_adr, scene.actuator_ids
-        self._identity_map = bool(
-            np.array_equal(self._qa, np.arange(len(self._qa))) and np.array_equal(self._va, np.arange(len(self._va)))
-        )
+        n = len(self._qa)
+        # The built-in model maps joint i to qpos[i], qvel[i], ctrl[i]: slices then give
+        # views and save the fancy-indexing copies in the loop (this loop sets the speed).
+        if np.array_equal(self._qa, np.arange(n)) and np.array_equal(self._va, np.arange(n)):
+            self._qa = self._va = slice(0, n)
+        if np.array_equal(self._act, np.arange(n)):
+            self._act = slice(0, n)
         lo, hi = self.model.actuator_ctrlrange[self._act].T
         self._ctrl_lo, self._ctrl_hi = lo.copy(), hi.copy()
-        self._M = np.zeros((self.model.nv, self.model.nv))
+        # Diagonal of the joint-space inertia: MuJoCo keeps M in data.M as compressed rows
+        # of the lower triangle (M_rowadr, M_rownnz), each row ending at its diagonal.
+        m = self.model
+        self._m_diag_adr = (m.M_rowadr + m.M_rownnz - 1)[scene.dof_adr].copy()
+        self._damping_factor = 2.0 * DAMPING_RATIO * np.sqrt(self.K)
+        self._warning_ids = np.array([int(w) for w in _FATAL_WARNINGS])
         self._disturbances = [
             (body, np.asarray(d.force, float), np.asarray(d.torque, float), float(d.start), float(d.end))
             for body, d in zip(scene.disturbance_bodies, disturbances)
@@ -157,6 +166,7 @@ class ImpedanceArm:
         self._active: tuple[int, ...] = ()
         self._f6 = np.zeros(6)
         self._warnings = np.zeros(len(_FATAL_WARNINGS), dtype=int)
+        self._qpos, self._qvel, self._bias = self.data.qpos, self.data.qvel, self.data.qfrc_bias
 
     # --- state --------------------------------------------------------------------------
 
@@ -166,7 +176,8 @@ class ImpedanceArm:
         self.data.qpos[self._qa] = q0
         mujoco.mj_forward(self.model, self.data)
         self._active = ()
-        self._warnings[:] = [self.data.warning[w].number for w in _FATAL_WARNINGS]
+        self._warnings = self.data.warning.number[self._warning_ids].copy()
+        self._warning_counts = self._warnings.tolist()
 
     @property
     def time(self) -> float:
@@ -175,12 +186,12 @@ class ImpedanceArm:
     @property
     def q(self) -> np.ndarray:
         """Measured joint positions (a copy), rad."""
-        return self.data.qpos[self._qa].copy()
+        return self._qpos[self._qa].copy()
 
     @property
     def qdot(self) -> np.ndarray:
         """Measured joint velocities (a copy), rad/s."""
-        return self.data.qvel[self._va].copy()
+        return self._qvel[self._va].copy()
 
     def tool_position(self) -> np.ndarray:
         """World position of the tool frame, m (NaN without a tool frame)."""
@@ -197,13 +208,11 @@ class ImpedanceArm:
         motors' range.
         """
         d = self.data
-        q, qdot = d.qpos[self._qa], d.qvel[self._va]
-        mujoco.mj_fullM(self.model, d, self._M)
-        m_ii = self._M[self._va, self._va]
-        damping = 2.0 * DAMPING_RATIO * np.sqrt(self.K * m_ii)
-        tau_static = self.K * (q_v - q)
-        tau = tau_static - damping * qdot + d.qfrc_bias[self._va]
-        np.clip(tau, self._ctrl_lo, self._ctrl_hi, out=tau)
+        damping = self._damping_factor * np.sqrt(d.M[self._m_diag_adr])
+        tau_static = self.K * (q_v - self._qpos[self._qa])
+        tau = tau_static - damping * self._qvel[self._va] + self._bias[self._va]
+        # minimum/maximum: np.clip costs twice as much on 7 entries (this runs every step).
+        np.minimum(np.maximum(tau, self._ctrl_lo, out=tau), self._ctrl_hi, out=tau)
         return tau, tau_static
 
     def apply_disturbances(self, t: float) -> None:
@@ -232,21 +241,27 @@ class ImpedanceArm:
 
     def _check(self) -> None:
         d = self.data
-        counts = [d.warning[w].number for w in _FATAL_WARNINGS]
-        for w, before, now in zip(_FATAL_WARNINGS, self._warnings, counts):
-            if now > before:
+        # A list comparison is the cheapest test that the counters did not move.
+        counts = d.warning.number.take(self._warning_ids).tolist()
+        if counts != self._warning_counts:
+            fatal = np.asarray(counts) > self._warnings
+            if fatal.any():
+                w = _FATAL_WARNINGS[int(np.argmax(fatal))]
                 raise SimulationError(
                     f"the simulation went unstable at t = {d.time:.3f} s: MuJoCo reported "
                     f"{mujoco.mjtWarning(w).name} (and resets such a state)"
                 )
-        speed = np.abs(d.qvel).max() if d.qvel.size else 0.0
-        if not (np.all(np.isfinite(d.qpos)) and math.isfinite(speed)):
+        # A dot product propagates NaN, so one comparison catches non-finite and fast states.
+        qvel = self._qvel
+        if qvel @ qvel <= MAX_JOINT_SPEED**2:
+            return
+        if not np.all(np.isfinite(qvel)) or not np.all(np.isfinite(self._qpos)):
             raise SimulationError(f"the simulation went unstable at t = {d.time:.3f} s: the state is not finite")
-        if speed > MAX_JOINT_SPEED:
-            raise SimulationError(
-                f"the simulation went unstable at t = {d.time:.3f} s: a joint moves at {speed:.1f} rad/s "
-                f"(> {MAX_JOINT_SPEED:g} rad/s)"
-            )
+        speed = float(np.abs(qvel).max())
+        raise SimulationError(
+            f"the simulation went unstable at t = {d.time:.3f} s: a joint moves at {speed:.1f} rad/s "
+            f"(> {MAX_JOINT_SPEED:g} rad/s)"
+        )
 
     # --- measurement --------------------------------------------------------------------
 
@@ -378,7 +393,7 @@ def simulate(
         "tool_frame": scene.tool_frame,
         "initial": q0.tolist(),
     }
-    buf = LogBuffer(steps, n, meta)
+    buf = LogBuffer(steps, n, meta, getattr(controller, "manifest", None))
     a = buf.arrays
 
     recorder = video_mod.VideoRecorder(scene, out / "video.mp4") if video else None
@@ -402,7 +417,7 @@ def simulate(
             a["wrench_measured"][k] = arm.contact_wrench()
             buf.record_controller(k, result)
             buf.rows = k + 1
-            if not np.all(np.isfinite(qdot_v)):
+            if not math.isfinite(qdot_v @ qdot_v):  # NaN or inf anywhere
                 raise SimulationError(
                     f"the controller returned a non-finite qdot_v at t = {t:.3f} s (status {result.status})"
                 )

@@ -213,7 +213,7 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
         out.error(task.where("type"), f"unknown task type {task.type!r} in {label}; {one_of(str(task.type), TASK_TYPES)}")
         return out.diagnostics
     if isinstance(task.priority, bool) or not isinstance(task.priority, numbers.Integral) or task.priority < 1:
-        out.error(task.where("priority"), f"priority of {label} must be a positive integer (1 is the highest), got {task.priority!r}")
+        out.error(task.where("priority"), f"priority of {label} must be a positive integer, got {task.priority!r}; 1 is the highest")
     _frame_diagnostics(out, task, label)
     subspace_ok = _subspace_diagnostics(out, task, label)
     _bounds_diagnostics(out, task, label, subspace_ok)
@@ -233,7 +233,7 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
 def _frame_diagnostics(out: _Collector, task: TaskSpec, label: str) -> None:
     if task.type in CARTESIAN_TYPES:
         if task.frame is None:
-            out.error(task.loc, f"{task.type} {label} needs 'frame' (the robot frame it controls, e.g. frame: tool)")
+            out.error(task.where("frame"), f"{task.type} {label} needs 'frame' (the robot frame it controls, e.g. frame: tool)")
         elif not isinstance(task.frame, str) or not task.frame:
             out.error(task.where("frame"), f"'frame' of {label} must be a frame name")
     elif task.frame is not None:
@@ -258,9 +258,10 @@ def _subspace_diagnostics(out: _Collector, task: TaskSpec, label: str) -> bool:
             return False
         allowed = ROW_NAMES.get(task.type)
         ok = True
-        for name in subspace:
+        for index, name in enumerate(subspace):
             if allowed is not None and name not in allowed:
-                out.error(where, f"unknown row '{name}' in subspace of {task.type} {label}; {one_of(name, allowed)}")
+                item = task.field_locs.get(f"subspace[{index}]", where)
+                out.error(item, f"unknown row '{name}' in subspace of {task.type} {label}; {one_of(name, allowed)}")
                 ok = False
         repeated = sorted({name for name in subspace if subspace.count(name) > 1})
         if repeated:
@@ -301,7 +302,10 @@ def _bounds_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok
             f"{label} has both 'target' and 'min'/'max'; use 'target' for an equality task or 'min'/'max' for a range",
         )
     if task.target is None and task.min is None and task.max is None:
-        out.error(task.loc, f"{label} has neither 'target' nor 'min'/'max'; give a target or a range")
+        # Located at a bounds key given as null (or whose value did not load), else at the task.
+        given = [key for key in ("target", "min", "max") if key in task.field_locs]
+        where = task.where(given[0]) if given else task.loc
+        out.error(where, f"{label} has neither 'target' nor 'min'/'max'; give a target or a range")
     sizes = _size_phrase(task) if subspace_ok else None
     values: dict[str, tuple] = {}
     for key in ("target", "min", "max"):
@@ -319,7 +323,9 @@ def _bounds_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok
             continue
         values[key] = value
     if "min" in values and "max" in values:
-        _check_ordered(out, task.where("min"), values["min"], values["max"], "min", "max", task_row_names(task))
+        count = max(len(values["min"]), len(values["max"]))
+        names = task.full_rows if task.full_rows and len(task.full_rows) == count else task_row_names(task)
+        _check_ordered(out, task.where("min"), values["min"], values["max"], "min", "max", names)
 
 
 def _gain_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok: bool) -> None:

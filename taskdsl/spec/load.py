@@ -81,7 +81,7 @@ class _Loader:
         self.source = None if filename.startswith("<") else filename
         self.diagnostics: list[Diagnostic] = []
         self._constructor = SafeConstructor()
-        self._broken: set[int] = set()  # ids of scene records that did not load completely
+        self._skip: set[Location] = set()  # values that did not load: no consistency messages there
 
     # -- entry -----------------------------------------------------------------------------
 
@@ -230,10 +230,7 @@ class _Loader:
         if isinstance(node, MappingNode) or not items:
             self.error(node, f"{what} must be a number or a non-empty list of numbers, got {self._describe(node)}")
             return None
-        if not callable(dims_for):
-            fixed = dims_for
-            dims_for = lambda count: [fixed] * count  # noqa: E731 - one kind for every item
-        dims = dims_for(len(items))
+        dims = dims_for(len(items)) if callable(dims_for) else [dims_for] * len(items)
         values = []
         for item, item_dims in zip(items, dims):
             if not isinstance(item, ScalarNode):
@@ -289,20 +286,19 @@ class _Loader:
             self.diagnostics += check.robot_diagnostics(robot, spec.base_dir)
         return spec
 
-    def _check(self, record: Any, diagnostics: list[Diagnostic], failed: set[str], missing_required: bool) -> None:
-        """Add a record's consistency diagnostics, except those caused by keys that did not load.
+    def _check(self, diagnostics: list[Diagnostic]) -> None:
+        """Add consistency diagnostics, except those located at values that did not load.
 
-        A key that failed to load was left at its default, so messages located at it would
-        be about the default, not the user's value; when a required key is missing, so are
-        messages located at the record itself.
+        A key that failed to load was left at its default, so a message located at it would
+        be about the default rather than the user's value; when a required key is missing,
+        the same holds for messages located at the record itself.
         """
-        skip = {record.where(key) for key in failed}
-        if missing_required:
-            skip.add(record.loc)
-        self.diagnostics += [d for d in diagnostics if d.location not in skip]
+        self.diagnostics += [d for d in diagnostics if d.location not in self._skip]
 
-    def _missing_required(self, entries: dict[str, _Pair] | None, section: str) -> bool:
-        return entries is None or any(key not in entries for key in REQUIRED.get(section, ()))
+    def _skip_failed(self, record: Any, failed: set[str], entries: dict[str, _Pair] | None, section: str) -> None:
+        self._skip.update(record.where(key) for key in failed)
+        if entries is None or any(key not in entries for key in REQUIRED.get(section, ())):
+            self._skip.add(record.loc)
 
     def _robot(self, node: Node) -> RobotSpec:
         if isinstance(node, ScalarNode):
@@ -334,7 +330,8 @@ class _Loader:
         failed: set[str] = set()
         field_locs = self._read(entries, readers, values, failed)
         controller = ControllerSpec(**values, loc=self.loc(node), field_locs=field_locs)
-        self._check(controller, check.controller_diagnostics(controller), failed, False)
+        self._skip_failed(controller, failed, entries, "controller")
+        self._check(check.controller_diagnostics(controller))
         return controller
 
     def _read(
@@ -379,7 +376,8 @@ class _Loader:
         failed: set[str] = set()
         field_locs = self._read(entries, readers, values, failed)
         limits = LimitsSpec(**values, loc=self.loc(node), field_locs=field_locs)
-        self._check(limits, check.limits_diagnostics(limits), failed, False)
+        self._skip_failed(limits, failed, entries, "limits")
+        self._check(check.limits_diagnostics(limits))
         return limits
 
     def _position_limits(self, node: Node) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
@@ -404,51 +402,70 @@ class _Loader:
             self.error(node, "'tasks' is empty; a spec needs at least one task")
             return ()
         tasks = tuple(self._task(item, index) for index, item in enumerate(node.value, start=1))
-        self.diagnostics += check.duplicate_name_diagnostics(tasks, "task")
+        self._check(check.duplicate_name_diagnostics(tasks, "task"))
         return tasks
 
     def _task(self, node: Node, index: int) -> TaskSpec:
-        start = len(self.diagnostics)
-        entries = self.mapping(node, "task", f"task {index}")
+        entries = self.mapping(node, "task", self._task_label(node, index))
         if entries is None:
             return TaskSpec(name="", type="")
-        get = lambda key: entries[key][1] if key in entries else None  # noqa: E731
-        name = self.string(get("name"), "task name") if get("name") is not None else None
+        name_node = entries["name"][1] if "name" in entries else None
+        name = self.string(name_node, "task name") if name_node is not None else None
         label = f"task '{name}'" if name else f"task {index}"
-        if name is not None and not check.IDENTIFIER.match(name):
-            self.error(get("name"), f"task name must be an identifier (letters, digits, _), got {name!r}")
         task_type = None
-        if get("type") is not None:
-            task_type = self.choice(get("type"), "task type", tuple(ROW_DIMENSIONS), f" in {label}")
-        field_locs = {key: self.loc(value) for key, (_, value) in entries.items()}
-        values: dict[str, Any] = {}
-        if get("priority") is not None:
-            values["priority"] = self.integer(get("priority"), f"priority of {label}")
-        if get("frame") is not None and not self._is_null(get("frame")):
-            values["frame"] = self.string(get("frame"), f"'frame' of {label}")
-        subspace = self._subspace(get("subspace"), label) if get("subspace") is not None else None
-        values["subspace"] = subspace
-        if task_type is not None:
-            dims_for = self._row_dims(task_type, subspace)
-            for key in ("target", "min", "max"):
-                value_node = get(key)
-                if value_node is None or self._is_null(value_node):
-                    continue
+        if "type" in entries:
+            task_type = self.choice(entries["type"][1], "task type", tuple(ROW_DIMENSIONS), f" in {label}")
+        # The subspace decides which unit each target/min/max value takes, so it goes first.
+        subspace = None
+        failed: set[str] = set()
+        if "subspace" in entries:
+            before = len(self.diagnostics)
+            subspace = self._subspace(entries["subspace"][1], label)
+            if len(self.diagnostics) > before:
+                failed.add("subspace")
+        dims_for = self._row_dims(task_type, subspace) if task_type else Dimension.ANY
+
+        def bound(key: str) -> Callable[[Node], Any]:
+            def read(value_node: Node) -> Any:
+                if self._is_null(value_node):
+                    return None
                 if key == "target" and isinstance(value_node, ScalarNode) and value_node.value == "initial":
-                    values[key] = "initial"
-                else:
-                    values[key] = self.vector(value_node, dims_for, f"'{key}' of {label}")
-        if get("gain") is not None:
-            values["gain"] = self._gain(get("gain"), label)
-        if get("weight") is not None:
-            values["weight"] = self.number(get("weight"), Dimension.DIMENSIONLESS, f"weight of {label}")
-        if get("expr") is not None and not self._is_null(get("expr")):
-            values["expr"] = self.string(get("expr"), f"'expr' of {label}")
-        values = {key: value for key, value in values.items() if value is not None}
-        task = TaskSpec(name=name or "", type=task_type or "", **values, loc=self.loc(node), field_locs=field_locs)
-        if self._clean_since(start):
-            self.diagnostics += check.task_diagnostics(task)
+                    return "initial"
+                return self.vector(value_node, dims_for, f"'{key}' of {label}")
+
+            return read
+
+        readers: dict[str, Callable[[Node], Any]] = {
+            "priority": lambda n: self.integer(n, f"priority of {label}"),
+            "frame": lambda n: None if self._is_null(n) else self.string(n, f"'frame' of {label}"),
+            "target": bound("target"),
+            "min": bound("min"),
+            "max": bound("max"),
+            "gain": lambda n: self._gain(n, label),
+            "weight": lambda n: self.number(n, Dimension.DIMENSIONLESS, f"weight of {label}"),
+            "expr": lambda n: None if self._is_null(n) else self.string(n, f"'expr' of {label}"),
+        }
+        values: dict[str, Any] = {}
+        field_locs = self._read(entries, readers, values, failed)
+        task = TaskSpec(
+            name=name or "", type=task_type or "", subspace=subspace, **values, loc=self.loc(node), field_locs=field_locs
+        )
+        if name is None and name_node is not None:
+            failed.add("name")
+        if task_type is None:
+            return task  # without a known type, sizes and units cannot be checked
+        self._skip_failed(task, failed, entries, "task")
+        self._check(check.task_diagnostics(task))
         return task
+
+    @staticmethod
+    def _task_label(node: Node, index: int) -> str:
+        """``task 'reach'`` if the task's name can be read, else ``task 3`` (its position in the list)."""
+        if isinstance(node, MappingNode):
+            for key_node, value_node in node.value:
+                if getattr(key_node, "value", None) == "name" and isinstance(value_node, ScalarNode) and value_node.value:
+                    return f"task '{value_node.value}'"
+        return f"task {index}"
 
     def _row_dims(self, task_type: str, subspace: Any) -> Callable[[int], list[tuple[Dimension, ...]]]:
         """Unit kinds of a target/min/max list of a given length (full space or subspace rows)."""
@@ -512,12 +529,12 @@ class _Loader:
         }
         failed: set[str] = set()
         field_locs = self._read(entries, readers, values, failed)
-        # Records inside the scene that did not load completely are left out of its check.
-        for key in ("tool", "obstacles", "disturbances"):
-            if key in values and self._broken & set(map(id, values[key] if key != "tool" else [values[key]])):
-                failed.add(key)
+        # A list with a broken record still loads (the record keeps its defaults and its
+        # failed values are skipped), so that the other records are checked.
+        failed -= {"tool", "obstacles", "disturbances"}
         scene = SceneSpec(**values, loc=self.loc(node), field_locs=field_locs)
-        self._check(scene, check.scene_diagnostics(scene), failed, False)
+        self._skip_failed(scene, failed, entries, "scene")
+        self._check(check.scene_diagnostics(scene))
         return scene
 
     def _list(self, node: Node, what: str, read: Callable[[Node, int], Any]) -> tuple:
@@ -530,14 +547,12 @@ class _Loader:
 
     def _record(self, node: Node, section: str, what: str, readers: dict[str, Callable[[Node], Any]], make: Callable[..., Any]) -> Any:
         """Read one scene record (tool, obstacle, disturbance) and build it with ``make``."""
-        before = len(self.diagnostics)
         entries = self.mapping(node, section, what)
         values: dict[str, Any] = {}
         failed: set[str] = set()
         field_locs = self._read(entries, readers, values, failed) if entries is not None else {}
         record = make(values, loc=self.loc(node), field_locs=field_locs)
-        if len(self.diagnostics) > before:
-            self._broken.add(id(record))
+        self._skip_failed(record, failed, entries, section)
         return record
 
     def _tool(self, node: Node) -> ToolSpec:

@@ -41,6 +41,16 @@ def _as_list(value: Any) -> Any:
     return value.tolist() if hasattr(value, "tolist") and not _is_real(value) else value
 
 
+def as_float(value: Any) -> Any:
+    """A real number as ``float`` (``500`` and ``500.0`` then also dump alike); other values unchanged."""
+    return float(value) if _is_real(value) else value
+
+
+def _floats(record: Any, *keys: str) -> None:
+    for key in keys:
+        object.__setattr__(record, key, as_float(getattr(record, key)))
+
+
 def as_vector(value: Any) -> Any:
     """Normalize a vector field: a number -> 1-tuple, a list/array -> tuple of floats.
 
@@ -101,6 +111,7 @@ class ControllerSpec(_Located):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "stiffness", as_vector(self.stiffness))
+        _floats(self, "rate", "regularization")
 
 
 @dataclass(frozen=True)
@@ -172,6 +183,7 @@ class TaskSpec(_Located):
             else:
                 subspace = as_matrix_or_vector(subspace)
         object.__setattr__(self, "subspace", subspace)
+        _floats(self, "weight")
 
     @property
     def full_rows(self) -> tuple[str, ...] | None:
@@ -217,6 +229,7 @@ class ObstacleSpec(_Located):
     def __post_init__(self) -> None:
         for key in ("position", "size", "normal"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
+        _floats(self, "friction")
 
 
 @dataclass(frozen=True)
@@ -250,6 +263,7 @@ class DisturbanceSpec(_Located):
     def __post_init__(self) -> None:
         for key in ("force", "torque"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
+        _floats(self, "start", "end")
 
 
 @dataclass(frozen=True)
@@ -267,6 +281,7 @@ class SceneSpec(_Located):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "initial", as_vector(self.initial))
+        _floats(self, "duration", "timestep")
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
 

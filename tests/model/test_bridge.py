@@ -43,7 +43,7 @@ def test_build_atomically_keeps_the_winner_of_a_race(tmp_path: Path) -> None:
 
     bridge._build_atomically(final, build_while_another_process_finishes)
     assert (final / "out").read_text() == "theirs"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["entry"]  # our temporary copy is gone
+    assert [p.name for p in tmp_path.iterdir() if p.is_dir()] == ["entry"]  # our temporary copy is gone
 
 
 def test_build_atomically_leaves_nothing_on_failure(tmp_path: Path) -> None:
@@ -55,7 +55,7 @@ def test_build_atomically_leaves_nothing_on_failure(tmp_path: Path) -> None:
 
     with pytest.raises(ToolchainError):
         bridge._build_atomically(final, failing)
-    assert list(tmp_path.iterdir()) == []
+    assert [p for p in tmp_path.iterdir() if p.is_dir()] == []
 
 
 def test_bridge_is_cached(kin: object) -> None:

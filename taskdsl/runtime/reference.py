@@ -1,0 +1,98 @@
+"""The reference path: the same cascade solved in Python with CasADi's interpreted solvers.
+
+It evaluates the same symbolic ``problem`` function the C code is generated from, and
+solves each level's QP in its original (unscaled) form
+
+    min 1/2 rho |qdot|^2 + 1/2 sum w_r s_r^2  over x = [qdot; s]
+
+with qpOASES (``casadi.conic``) or Ipopt (``casadi.nlpsol``). The cascade rule is the one
+of the generated C: slacks passed down are recomputed from the achieved qdot. It is slow
+(tens of microseconds to milliseconds per level) and exists to check the compiled code and
+to show what taskdsl saves.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from taskdsl.levels import Hierarchy
+
+SHIFT_TOL = 2e-9  # as in the generated C
+METHODS = ("qpoases", "ipopt")
+
+
+@dataclass(frozen=True)
+class ReferenceResult:
+    qdot_v: np.ndarray
+    slack: np.ndarray
+    status: int  # 0 ok, k > 0: level k failed
+    sigma: np.ndarray
+    qdot_lower: np.ndarray
+    qdot_upper: np.ndarray
+
+
+class ReferenceSolver:
+    """Solves a hierarchy's cascade level by level with an interpreted CasADi solver."""
+
+    def __init__(self, hierarchy: Hierarchy, method: str = "qpoases") -> None:
+        if method not in METHODS:
+            raise ValueError(f"unknown method '{method}'; available: {', '.join(METHODS)}")
+        self.hierarchy = hierarchy
+        self.method = method
+        self._solvers = [self._make_solver(level.offset + level.dim, level.dim) for level in hierarchy.levels]
+
+    def _make_solver(self, rows: int, dim: int):
+        n = self.hierarchy.n
+        nvar = n + dim
+        if self.method == "qpoases":
+            options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
+            return ca.conic("level", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows, nvar)}, options)
+        x = ca.SX.sym("x", nvar)
+        h = ca.SX.sym("h", nvar)  # diagonal of the Hessian
+        c = ca.SX.sym("c", rows, nvar)
+        problem = {"x": x, "p": ca.vertcat(h, ca.vec(c)), "f": 0.5 * ca.dot(h * x, x), "g": ca.mtimes(c, x)}
+        options = {"print_time": False, "error_on_fail": False, "ipopt": {"print_level": 0, "tol": 1e-12, "sb": "yes"}}
+        return ca.nlpsol("level", "ipopt", problem, options)
+
+    def solve(self, q, q_v, qdot_prev, params) -> ReferenceResult:
+        h = self.hierarchy
+        n = h.n
+        out = h.problem(q, q_v, qdot_prev, params)
+        A = np.array(out[0]).reshape(h.rows, n)
+        vel_lower, vel_upper = np.array(out[1]).ravel(), np.array(out[2]).ravel()
+        qdot_lower, qdot_upper = np.array(out[3]).ravel(), np.array(out[4]).ravel()
+        sigma = np.array(out[5]).ravel()
+        rho = float(out[8])
+        shift_lower, shift_upper = np.zeros(h.rows), np.zeros(h.rows)
+        slack = np.zeros(h.rows)
+        qdot = np.clip(np.zeros(n), qdot_lower, qdot_upper)
+        for level, solver in zip(h.levels, self._solvers):
+            rows = level.offset + level.dim
+            k = level.dim
+            C = np.zeros((rows, n + k))
+            C[:, :n] = A[:rows]
+            C[level.offset:, n:] = -np.eye(k)
+            lba = np.concatenate([shift_lower[: level.offset], vel_lower[level.offset: rows]])
+            uba = np.concatenate([shift_upper[: level.offset], vel_upper[level.offset: rows]])
+            hess = np.concatenate([np.full(n, rho), np.asarray(level.weights)])
+            lbx = np.concatenate([qdot_lower, np.full(k, -np.inf)])
+            ubx = np.concatenate([qdot_upper, np.full(k, np.inf)])
+            lba, uba = np.where(lba <= -1e20, -np.inf, lba), np.where(uba >= 1e20, np.inf, uba)
+            if self.method == "qpoases":
+                sol = solver(h=np.diag(hess), g=np.zeros(n + k), a=C, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+            else:
+                sol = solver(x0=np.zeros(n + k), p=np.concatenate([hess, C.ravel(order="F")]), lbg=lba, ubg=uba, lbx=lbx, ubx=ubx)
+            if not solver.stats()["success"]:
+                return ReferenceResult(np.clip(np.zeros(n), qdot_lower, qdot_upper), slack, level.index + 1, sigma, qdot_lower, qdot_upper)
+            qdot = np.clip(np.array(sol["x"]).ravel()[:n], qdot_lower, qdot_upper)
+            own = slice(level.offset, rows)
+            achieved = A[own] @ qdot
+            s = achieved - np.clip(achieved, vel_lower[own], vel_upper[own])
+            slack[own] = s
+            lo, hi = vel_lower[own] + s, vel_upper[own] + s
+            shift_lower[own] = lo - SHIFT_TOL * (1 + np.abs(lo))
+            shift_upper[own] = hi + SHIFT_TOL * (1 + np.abs(hi))
+        return ReferenceResult(qdot, slack, 0, sigma, qdot_lower, qdot_upper)

@@ -1,0 +1,100 @@
+"""PNG figures of a simulation log in the style of the paper's Fig. 4.
+
+``tasks.png``: one panel per task, each row of the task value a solid line and its bounds
+dotted lines of the same colour. ``joints.png``: the normalized joint positions
+``q_norm = 2 (q_v - q_min) / (q_max - q_min) - 1`` in [-1, 1], the joint velocities
+``qdot_v`` against their dotted limits, and the static joint torques ``K (q_v - q)`` against
+theirs. ``wrench.png``: the measured contact force beside the controller's estimate.
+
+Matplotlib is used through its object API on an Agg canvas, so no GUI back end is touched.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from taskdsl.sim.log import WRENCH_ROWS, SimLog
+
+_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+
+
+def _figure(rows: int, height_per_row: float = 2.2):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, max(2.5, height_per_row * rows)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    return fig, axes
+
+
+def _bounded(ax, t, value, lower, upper, labels, title, unit):
+    for i in range(value.shape[1]):
+        color = _COLORS[i % len(_COLORS)]
+        ax.plot(t, value[:, i], color=color, lw=1.2, label=labels[i] if labels else None)
+        for bound in (lower, upper):
+            if bound is not None and np.any(np.isfinite(bound[:, i])):
+                ax.plot(t, bound[:, i], color=color, lw=1.0, ls=":")
+    ax.set_title(title, fontsize=10, loc="left")
+    ax.set_ylabel(unit)
+    ax.grid(True, alpha=0.3)
+    if labels and value.shape[1] > 1:
+        ax.legend(fontsize=7, ncol=min(7, value.shape[1]), loc="upper right")
+
+
+_TASK_ROW_LABELS = {3: ("x", "y", "z"), 6: WRENCH_ROWS}
+
+
+def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
+    """Write ``tasks.png``, ``joints.png`` and ``wrench.png`` into ``out_dir``.
+
+    Returns:
+        The paths written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t = log.t
+    joints = list(log.meta["joint_names"])
+    written = []
+
+    names = log.task_names
+    if names:
+        fig, axes = _figure(len(names))
+        for ax, name in zip(axes, names):
+            value, lower, upper = log.task(name)
+            labels = [str(i) for i in range(value.shape[1])]
+            if value.shape[1] == len(joints):
+                labels = joints
+            _bounded(ax, t, value, lower, upper, labels, f"task {name} (dotted: bounds)", "")
+        axes[-1].set_xlabel("t [s]")
+        fig.suptitle(f"{log.meta.get('spec', '')}: tasks", fontsize=11)
+        written.append(out / "tasks.png")
+        fig.savefig(written[-1], dpi=110)
+
+    fig, axes = _figure(3)
+    lo, hi = log.limit("position_lower"), log.limit("position_upper")
+    q_norm = 2.0 * (log["q_v"] - lo) / (hi - lo) - 1.0
+    ones = np.ones_like(q_norm)
+    _bounded(axes[0], t, q_norm, -ones, ones, joints, "normalized joint positions q_norm of q_v (dotted: limits)", "[-1, 1]")
+    vel = log.limit("velocity") * np.ones_like(log["qdot_v"])
+    _bounded(axes[1], t, log["qdot_v"], -vel, vel, joints, "joint velocities qdot_v (dotted: limits)", "rad/s")
+    tau = log.limit("torque") * np.ones_like(log["tau_impedance"])
+    _bounded(axes[2], t, log["tau_impedance"], -tau, tau, joints, "static joint torques K (q_v - q) (dotted: limits)", "Nm")
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(f"{log.meta.get('spec', '')}: joints", fontsize=11)
+    written.append(out / "joints.png")
+    fig.savefig(written[-1], dpi=110)
+
+    if log.meta.get("tool_frame"):
+        fig, axes = _figure(2)
+        for ax, (key, title) in zip(
+            axes, (("wrench_measured", "contact force measured at the tool"), ("wrench_estimate", "static estimate (J^T)^+ K (q_v - q)"))
+        ):
+            _bounded(ax, t, log[key][:, :3], None, None, list(WRENCH_ROWS[:3]), f"{title}, world axes", "N")
+        axes[-1].set_xlabel("t [s]")
+        fig.suptitle(f"{log.meta.get('spec', '')}: contact force (frame {log.meta['tool_frame']})", fontsize=11)
+        written.append(out / "wrench.png")
+        fig.savefig(written[-1], dpi=110)
+    return written

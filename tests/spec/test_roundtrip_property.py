@@ -1,0 +1,54 @@
+"""Property test: randomly generated specs survive dump_spec -> loads_spec unchanged."""
+
+from __future__ import annotations
+
+import pytest
+
+from taskdsl.spec import ControllerSpec, SceneSpec, Spec, TaskSpec, dump_spec, loads_spec
+
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import given, settings, strategies as st  # noqa: E402 - after the optional import
+
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+non_negative = st.floats(min_value=0, max_value=1e6, allow_nan=False)
+ROWS = {"position": 3, "orientation": 3, "pose": 6, "wrench": 6}
+
+
+@st.composite
+def tasks(draw, index: int) -> TaskSpec:
+    task_type = draw(st.sampled_from(["joint_position", "joint_torque", *ROWS]))
+    rows = ROWS.get(task_type)
+    size = draw(st.sampled_from([1, rows])) if rows else draw(st.integers(1, 7))
+    values = tuple(draw(st.lists(finite, min_size=size, max_size=size)))
+    bound = draw(st.sampled_from(["target", "min", "max", "initial"]))
+    gain = draw(st.one_of(non_negative, st.lists(non_negative, min_size=1, max_size=1).map(tuple)))
+    return TaskSpec(
+        name=f"task{index}",
+        type=task_type,
+        priority=draw(st.integers(1, 5)),
+        frame="tool" if rows else None,
+        target="initial" if bound == "initial" else (values if bound == "target" else None),
+        min=values if bound == "min" else None,
+        max=values if bound == "max" else None,
+        gain=gain,
+        weight=draw(st.floats(min_value=1e-6, max_value=1e6)),
+    )
+
+
+@st.composite
+def specs(draw) -> Spec:
+    count = draw(st.integers(1, 4))
+    return Spec(
+        name="generated",
+        tasks=tuple(draw(tasks(index)) for index in range(count)),
+        controller=ControllerSpec(rate=draw(st.floats(1, 1e4)), regularization=draw(non_negative)),
+        scene=draw(st.none() | st.builds(SceneSpec, initial=st.lists(finite, min_size=1, max_size=7).map(tuple),
+                                         duration=st.floats(1e-3, 1e3))),
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(specs())
+def test_generated_specs_round_trip(spec):
+    assert loads_spec(dump_spec(spec)) == spec
