@@ -37,6 +37,15 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compile(args: argparse.Namespace) -> int:
+    from taskdsl import pipeline
+
+    controller = pipeline.compile(args.spec, args.out, solver=args.solver, progress=True, force=args.force)
+    print(f"{controller.folder}/{controller.manifest['library']}")
+    print(f"example without Python: cd {controller.folder} && {controller.manifest['example_build']} && ./example")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="taskdsl", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -51,6 +60,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("inspect", help="print the resolved hierarchy: levels, tasks, dimensions, bounds")
     p.add_argument("spec")
     p.set_defaults(func=_cmd_inspect)
+
+    from taskdsl.spec.types import SOLVERS
+
+    p = sub.add_parser("compile", help="compile a spec to a C controller library in DIR")
+    p.add_argument("spec")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder (replaced as a whole)")
+    p.add_argument("--solver", choices=SOLVERS, default=None, help="embedded QP solver (default: the spec's)")
+    p.add_argument("--force", action="store_true", help="rebuild even if the spec is unchanged")
+    p.set_defaults(func=_cmd_compile)
+
+    try:
+        from taskdsl.sim.cli import add_sim_parser
+    except ImportError:  # the simulation layer is optional at import time
+        add_sim_parser = None
+    if add_sim_parser is not None:
+        add_sim_parser(sub)
     return parser
 
 
@@ -68,3 +93,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USER_ERROR
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:  # e.g. `taskdsl schema | head`
+        sys.stderr.close()
+        return 0

@@ -20,7 +20,7 @@ from taskdsl.levels import Hierarchy, lower_hierarchy
 from taskdsl.model import Robot, SymbolicKinematics, load_robot, symbolic_kinematics
 from taskdsl.runtime import Controller
 from taskdsl.spec import Spec, load_spec
-from taskdsl.spec.types import SOLVERS, STRATEGIES
+from taskdsl.spec.types import SOLVERS
 
 Progress = Callable[[str], None]
 
@@ -47,11 +47,6 @@ def bind(spec: Spec) -> tuple[Robot, SymbolicKinematics]:
 
 def lower(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy:
     """Pass 3: tasks bound to the robot and stacked into priority levels."""
-    if spec.controller.strategy != "cascade":
-        raise SpecError(
-            f"strategy '{spec.controller.strategy}' is not implemented yet; available: cascade (planned: {', '.join(s for s in STRATEGIES if s != 'cascade')})",
-            spec.controller.loc,
-        )
     return lower_hierarchy(spec, robot, kinematics)
 
 
@@ -129,7 +124,7 @@ class Validation:
         h = self.hierarchy
         return (
             f"{self.spec.source or self.spec.name}: ok: '{self.spec.name}', {len(self.spec.tasks)} tasks in "
-            f"{len(h.levels)} levels ({h.rows} rows), robot {self.robot.name} ({h.n} joints), strategy {h.strategy}"
+            f"{len(h.levels)} levels ({h.rows} rows), robot {self.robot.name} ({h.n} joints), strategy {h.strategy.name}"
         )
 
     def describe(self) -> str:

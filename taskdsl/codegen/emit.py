@@ -23,7 +23,6 @@ from taskdsl import __version__
 from taskdsl.levels import Hierarchy
 from taskdsl.resources import codegen_dir
 
-TEMPLATES = ("controller.h.j2", "controller.c.j2", "example_main.c.j2")
 
 
 def c_prefix(name: str) -> str:
@@ -88,7 +87,7 @@ def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, librar
         "spec_digest": digest,
         "name": hierarchy.name,
         "prefix": prefix,
-        "strategy": hierarchy.strategy,
+        "strategy": hierarchy.strategy.name,
         "solver": solver,
         "library": library,
         "rate": hierarchy.rate,
@@ -151,7 +150,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "stamp": stamp,
         "prefix": prefix,
         "name": hierarchy.name,
-        "strategy": hierarchy.strategy,
+        "strategy": hierarchy.strategy.name,
         "n": hierarchy.n,
         "np": hierarchy.parameters.size,
         "rows": hierarchy.rows,
@@ -175,7 +174,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         keep_trailing_newline=True,
         autoescape=False,
     )
-    outputs = {"controller.h.j2": f"{prefix}.h", "controller.c.j2": f"{prefix}.c", "example_main.c.j2": "example_main.c"}
+    outputs = {"controller.h.j2": f"{prefix}.h", hierarchy.strategy.template: f"{prefix}.c", "example_main.c.j2": "example_main.c"}
     for template, filename in outputs.items():
         (folder / filename).write_text(environment.get_template(template).render(**context))
 

@@ -1,6 +1,7 @@
 """Stage 4: priority levels and joint safety bounds, as one symbolic problem function."""
 
 from taskdsl.levels.bounds import joint_velocity_bounds
+from taskdsl.levels.strategy import STRATEGIES, Strategy, register
 from taskdsl.levels.hierarchy import (
     PROBLEM_INPUTS,
     PROBLEM_OUTPUTS,
@@ -11,4 +12,4 @@ from taskdsl.levels.hierarchy import (
     lower_hierarchy,
 )
 
-__all__ = ["PROBLEM_INPUTS", "PROBLEM_OUTPUTS", "RHO_MIN", "Hierarchy", "LevelLayout", "TaskLayout", "joint_velocity_bounds", "lower_hierarchy"]
+__all__ = ["STRATEGIES", "Strategy", "register", "PROBLEM_INPUTS", "PROBLEM_OUTPUTS", "RHO_MIN", "Hierarchy", "LevelLayout", "TaskLayout", "joint_velocity_bounds", "lower_hierarchy"]

@@ -22,6 +22,7 @@ import numpy as np
 
 from taskdsl.errors import SpecError
 from taskdsl.levels.bounds import joint_velocity_bounds
+from taskdsl.levels.strategy import STRATEGIES, Strategy
 from taskdsl.model import Robot, SymbolicKinematics
 from taskdsl.spec.types import Spec
 from taskdsl.tasks import ParameterTable, TaskRows, bind_tasks, make_context
@@ -67,7 +68,7 @@ class Hierarchy:
     name: str
     joint_names: tuple[str, ...]
     rate: float
-    strategy: str
+    strategy: Strategy
     levels: tuple[LevelLayout, ...]
     tasks: tuple[TaskLayout, ...]
     parameters: ParameterTable
@@ -96,10 +97,19 @@ def _per_joint(values, n: int, what: str, loc) -> np.ndarray:
     return array
 
 
+def strategy_of(spec: Spec) -> Strategy:
+    name = spec.controller.strategy
+    if name not in STRATEGIES:
+        raise SpecError(f"strategy '{name}' is not available; available: {', '.join(STRATEGIES)}", spec.controller.where("strategy"))
+    return STRATEGIES[name]
+
+
 def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy:
     """Binds the tasks and stacks them into priority levels with joint safety bounds."""
     n = robot.nq
     controller, limits = spec.controller, spec.limits
+    strategy = strategy_of(spec)
+    strategy.check(spec)
     parameters = ParameterTable()
     rho = parameters.add("controller.regularization", controller.regularization)
     stiffness = parameters.add("controller.stiffness", _per_joint(controller.stiffness, n, "controller.stiffness", controller.loc))
@@ -116,6 +126,7 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
 
     context = make_context(robot, kinematics, parameters, stiffness, spec.source or "<spec>")
     bound = bind_tasks(spec, robot, kinematics, context)
+    strategy.add_parameters(spec, parameters)
 
     priorities = sorted({row.priority for row in bound})
     ordered: list[TaskRows] = []
@@ -159,7 +170,7 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
     filled = ca.substitute(ca.vertcat(*blocks), ca.vertcat(q, q_v), ca.vertcat(q0, q0)) if blocks else p
     initial = ca.Function("initial", [q0, p], [ca.densify(filled)], ["q0", "p"], ["p_initial"])
 
-    return Hierarchy(spec.name, robot.joint_names, controller.rate, controller.strategy, tuple(levels), tuple(tasks), parameters, problem, initial)
+    return Hierarchy(spec.name, robot.joint_names, controller.rate, strategy, tuple(levels), tuple(tasks), parameters, problem, initial)
 
 
 def _spec_type(spec: Spec, name: str) -> str:
