@@ -7,7 +7,7 @@
 <mujoco model="taskdsl_scene">
   <visual>
     <global offwidth="1280" offheight="720" azimuth="150" elevation="-20"/>
-    <quality shadowsize="2048"/>
+    <quality shadowsize="1024"/>
     <headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
   </visual>
   <asset>
@@ -15,7 +15,7 @@
     <texture name="floor_grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.72 0.72 0.7" width="512" height="512" mark="edge" markrgb="0.6 0.6 0.6"/>
     <material name="floor" texture="floor_grid" texrepeat="8 8" reflectance="0.05"/>
     <!-- Materials the scene builder assigns to obstacles, the tool and the robot links. -->
-    <material name="obstacle" rgba="0.55 0.42 0.3 0.85"/>
+    <material name="obstacle" rgba="0.55 0.42 0.3 0.55"/>
     <material name="tool" rgba="0.9 0.3 0.1 1"/>
     <material name="robot" rgba="0.95 0.55 0.1 1"/>
   </asset>
@@ -25,8 +25,9 @@
     <!-- The floor is visual and collides with the robot (contype 0 / conaffinity 1, as
          every obstacle: see taskdsl.sim.scene for the collision groups). -->
     <geom name="floor" type="plane" size="3 3 0.05" material="floor" contype="0" conaffinity="1"/>
-    <!-- "overview" frames the workspace in front of the arm (+x), where the specs' obstacles are. -->
-    <camera name="overview" pos="1.9 -1.6 1.25" xyaxes="0.64 0.77 0 -0.3 0.25 0.92"/>
-    <camera name="side" pos="0.45 -2.0 0.55" xyaxes="1 0 0 0 0.1 1"/>
+    <!-- "overview" looks at the arm and the workspace in front of it (+x) from the -y side,
+         so that obstacles on the +x side do not hide the tool; "front" looks from +x. -->
+    <camera name="overview" pos="0.9 -1.7 1.1" xyaxes="0.956 0.292 0 -0.102 0.333 0.937"/>
+    <camera name="front" pos="1.6 -0.9 0.9" xyaxes="0.643 0.766 0 -0.224 0.188 0.956"/>
   </worldbody>
 </mujoco>

@@ -26,14 +26,16 @@ tasks:
   - {name: reach, priority: 3, type: position, frame: tool, subspace: [y, z], target: [0.8, 0.0, 0.3], gain: 3}
   - {name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}
 scene:
-  # Tool pointing along +x, 0.13 m in front of the wall, off the target in y and z.
-  initial: [25 deg, -18 deg, 0, 100 deg, 45 deg, 38 deg, -38 deg]
+  # Tool at (0.36, 0.50, 0.75) m pointing along +x: 0.27 m in front of the wall and
+  # 0.50 m / 0.45 m off the target in y / z. The shoulder joints then move fast enough for
+  # their static torque K (q_v - q) to exceed 5 Nm, so the _5nm variant is visibly slower.
+  initial: [44 deg, -31 deg, 34 deg, 49 deg, 78 deg, 71 deg, -105 deg]
   duration: 10 s
   timestep: 1 ms
   tool: {frame: tool, type: sphere, size: 0.02}
   obstacles:
     # A wall whose face at x = 0.65 m lies between the start and the reach target
-    # (x = 0.8 m is inside it). Low friction, so that the tool can slide along the face
-    # while y and z converge.
-    - {name: wall, type: box, position: [0.8, 0.0, 0.4], size: [0.15, 0.5, 0.4], friction: 0.1}
+    # (x = 0.8 m is inside it). Frictionless, so that the tool slides along the face while
+    # y and z converge and the measured force is the normal force the task bounds.
+    - {name: wall, type: box, position: [0.8, 0.0, 0.4], size: [0.15, 0.5, 0.4], friction: 0}
   disturbances: []

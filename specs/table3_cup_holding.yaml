@@ -26,10 +26,16 @@ tasks:
     gain: 3
   - {name: compliance, priority: 3, type: joint_torque, target: 0 Nm, gain: 100}
 scene:
-  initial: [45 deg, 40 deg, 0, -70 deg, 0, 70 deg, 0]
+  # The cup (tool pointing down) at (0.42, 0.42, 0.55) m, inside the box, 0.08 m from its
+  # +x and +y faces.
+  initial: [45 deg, -31 deg, 0, 63 deg, 0, -86 deg, 0]
   duration: 8 s
+  timestep: 1 ms
   tool: {frame: tool, type: sphere, size: 0.02}
   obstacles: []
   disturbances:
-    # Push the hand outwards (+x, +y) from 2 s to 4 s.
-    - {body: link7, force: [15 N, 15 N, 0], torque: [0, 0, 0], start: 2 s, end: 4 s}
+    # A person pushes the hand outwards (+x, +y, about 21 N) from 1 s to 5.5 s: the
+    # compliant arm yields (the torque task lets q_v follow q) until the virtual tool
+    # reaches the box faces x = y = 0.5 m (and z = 0.4 m, as the push also lowers the hand);
+    # there the arm only deflects by the impedance, and springs back when released.
+    - {body: link7, force: [15 N, 15 N, 0], torque: [0, 0, 0], start: 1 s, end: 5.5 s}

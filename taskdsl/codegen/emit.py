@@ -67,7 +67,7 @@ def spec_digest(spec, robot_digest: str, solver: str) -> str:
 def _renamed(function: ca.Function, name: str) -> ca.Function:
     """The same SX function under another name (its C symbol)."""
     inputs = function.sx_in()
-    return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out())
+    return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out(), {"cse": True})
 
 
 def _c_list(values) -> str:
@@ -167,6 +167,9 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "q0": _c_list(np.zeros(hierarchy.n)),
         "steps": 1000,
         "build_command": build_command(prefix, "example"),
+        # -- strategy-specific context (strategies' templates read these; add keys here) --
+        # name -> offset of every runtime parameter block in p (reverse_priority: its buffers).
+        "parameter_offsets": {p.name: p.offset for p in hierarchy.parameters.parameters},
     }
     environment = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(codegen_dir() / "templates")),

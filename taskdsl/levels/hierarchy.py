@@ -28,7 +28,7 @@ from taskdsl.spec.types import Spec
 from taskdsl.tasks import ParameterTable, TaskRows, bind_tasks, make_context
 
 # The QP needs a strictly convex cost; rho = 0 (the paper's Fig. 5) runs as this value.
-RHO_MIN = 1e-8
+RHO_MIN = 1e-6
 # Default acceleration limit when neither the spec nor the model gives one (rad/s^2).
 DEFAULT_ACCELERATION = 100.0
 
@@ -158,7 +158,8 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         ca.densify(qdot_lower), ca.densify(qdot_upper), ca.densify(stack("value")),
         ca.densify(stack("lower")), ca.densify(stack("upper")), ca.fmax(rho, RHO_MIN),
     ]
-    problem = ca.Function("problem", [q, q_v, qdot_prev, p], outputs, list(PROBLEM_INPUTS), list(PROBLEM_OUTPUTS))
+    # cse: frames used by several tasks are inlined once per use; merge the common parts.
+    problem = ca.Function("problem", [q, q_v, qdot_prev, p], outputs, list(PROBLEM_INPUTS), list(PROBLEM_OUTPUTS), {"cse": True})
 
     # p_out = p with the `initial` blocks replaced by their value at q = q_v = q0.
     q0 = ca.SX.sym("q0", n)

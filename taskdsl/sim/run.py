@@ -38,8 +38,8 @@ import pinocchio as pin  # noqa: E402
 
 #: Damping ratio of the joint impedance (FACTS.md: D_i = 2 * 0.7 * sqrt(K_i M_ii)).
 DAMPING_RATIO = 0.7
-#: A joint faster than this (rad/s) means the simulation blew up; the LWR's fastest joint
-#: is rated at 3.6 rad/s, so nothing sane comes near it.
+#: Joint speeds (Euclidean norm of qdot, rad/s) above this mean the simulation blew up;
+#: the LWR's fastest joint is rated at 3.6 rad/s, so nothing sane comes near it.
 MAX_JOINT_SPEED = 50.0
 # MuJoCo warnings that mean the state is no longer trustworthy.
 _FATAL_WARNINGS = (
@@ -179,6 +179,12 @@ class ImpedanceArm:
         self._warnings = self.data.warning.number[self._warning_ids].copy()
         self._warning_counts = self._warnings.tolist()
 
+    def read_state(self, q_out: np.ndarray, qdot_out: np.ndarray) -> None:
+        """Copy the measured joint positions and velocities into ``q_out`` / ``qdot_out``."""
+        # With the usual joint order these indices are slices, so the right sides are views.
+        q_out[:] = self._qpos[self._qa]
+        qdot_out[:] = self._qvel[self._va]
+
     @property
     def time(self) -> float:
         return float(self.data.time)
@@ -257,10 +263,10 @@ class ImpedanceArm:
             return
         if not np.all(np.isfinite(qvel)) or not np.all(np.isfinite(self._qpos)):
             raise SimulationError(f"the simulation went unstable at t = {d.time:.3f} s: the state is not finite")
-        speed = float(np.abs(qvel).max())
         raise SimulationError(
-            f"the simulation went unstable at t = {d.time:.3f} s: a joint moves at {speed:.1f} rad/s "
-            f"(> {MAX_JOINT_SPEED:g} rad/s)"
+            f"the simulation went unstable at t = {d.time:.3f} s: the joint speed |qdot| reached "
+            f"{math.sqrt(qvel @ qvel):.1f} rad/s (> {MAX_JOINT_SPEED:g} rad/s; the arm's joints are rated "
+            "below 4 rad/s)"
         )
 
     # --- measurement --------------------------------------------------------------------
@@ -277,26 +283,30 @@ class ImpedanceArm:
         d = self.data
         if tool < 0 or d.ncon == 0:
             return out
+        contacts = d.contact
+        geoms = contacts.geom
+        mine = np.flatnonzero((geoms == tool).any(axis=1) & (contacts.efc_address >= 0))
+        if mine.size == 0:  # excluded or inactive contacts carry no force
+            return out
         origin = d.site_xpos[self.scene.tool_site]
         f6 = self._f6
-        for i in range(d.ncon):
-            contact = d.contact[i]
-            if contact.geom1 == tool:
-                sign = 1.0
-            elif contact.geom2 == tool:
-                sign = -1.0
-            else:
-                continue
-            if contact.efc_address < 0:  # excluded or inactive: carries no force
-                continue
-            mujoco.mj_contactForce(self.model, d, i, f6)
+        frames, positions = contacts.frame, contacts.pos
+        for i in mine:
+            mujoco.mj_contactForce(self.model, d, int(i), f6)
             # mj_contactForce gives the force geom1 exerts on geom2 in the contact frame,
-            # whose rows are the frame's axes (normal first).
-            frame = contact.frame.reshape(3, 3)
-            force = sign * (frame.T @ f6[:3])
-            torque = sign * (frame.T @ f6[3:])
-            out[:3] += force
-            out[3:] += torque + np.cross(contact.pos - origin, force)
+            # whose rows are the frame's axes (normal first); the tool exerts it when it is geom1.
+            rows = frames[i].reshape(3, 3)
+            sign = 1.0 if geoms[i, 0] == tool else -1.0
+            force = sign * (f6[:3] @ rows)
+            torque = sign * (f6[3:] @ rows)
+            r = positions[i] - origin
+            out[0] += force[0]
+            out[1] += force[1]
+            out[2] += force[2]
+            # r x force, written out: np.cross costs ten times more on 3-vectors.
+            out[3] += torque[0] + r[1] * force[2] - r[2] * force[1]
+            out[4] += torque[1] + r[2] * force[0] - r[0] * force[2]
+            out[5] += torque[2] + r[0] * force[1] - r[1] * force[0]
         return out
 
 
@@ -399,39 +409,47 @@ def simulate(
     recorder = video_mod.VideoRecorder(scene, out / "video.mp4") if video else None
     live = video_mod.ViewerSession(arm) if viewer else None
     bar = Progress(total, enabled=progress)
-    q_v = q0.copy()
-    k = 0
+    if recorder is not None:
+        recorder.capture(arm.data, 0.0)
     error: SimulationError | None = None
     start = time.perf_counter()
     try:
+        # The log rows double as the loop's state (no per-step allocations): q_v[k] is
+        # what the controller sees at step k, q_v[k + 1] = q_v[k] + T qdot_v[k].
+        t_log, q_log, qdot_log, qv_log = a["t"], a["q"], a["qdot"], a["q_v"]
+        tool_log, wrench_log, tau_log, tau_static_log = a["tool_position"], a["wrench_measured"], a["tau"], a["tau_impedance"]
+        tool_now = arm.data.site_xpos[scene.tool_site] if scene.tool_site >= 0 else None
+        q_v_next = q0.copy()
+        report_every = max(1, int(rate / 20))  # the bar redraws at most every 0.05 simulated s
         for k in range(steps):
             t = k * period
-            q, qdot = arm.q, arm.qdot
-            result = controller.step(q, q_v)
-            qdot_v = np.asarray(result.qdot_v, dtype=float)
-            a["t"][k] = t
-            a["q"][k] = q
-            a["qdot"][k] = qdot
-            a["q_v"][k] = q_v
-            a["tool_position"][k] = arm.tool_position()
-            a["wrench_measured"][k] = arm.contact_wrench()
+            t_log[k] = t
+            arm.read_state(q_log[k], qdot_log[k])
+            qv_log[k] = q_v_next
+            if tool_now is not None:
+                tool_log[k] = tool_now
+            wrench_log[k] = arm.contact_wrench()
+            result = controller.step(q_log[k], qv_log[k])
             buf.record_controller(k, result)
             buf.rows = k + 1
+            qdot_v = result.qdot_v
             if not math.isfinite(qdot_v @ qdot_v):  # NaN or inf anywhere
                 raise SimulationError(
                     f"the controller returned a non-finite qdot_v at t = {t:.3f} s (status {result.status})"
                 )
-            q_v = q_v + period * qdot_v
-            tau, tau_static = arm.torque(q_v)
-            a["tau"][k] = tau
-            a["tau_impedance"][k] = tau_static
+            q_v_next = qv_log[k] + period * qdot_v
+            tau, tau_static = arm.torque(q_v_next)
+            tau_log[k] = tau
+            tau_static_log[k] = tau_static
             arm.apply_disturbances(t)
             arm.advance(tau)
             if recorder is not None:
                 recorder.capture(arm.data, arm.time)
             if live is not None:
                 live.sync(arm.time, start)
-            bar.update(arm.time)
+            if k % report_every == 0:
+                bar.update(arm.time)
+        bar.update(steps * period)
     except SimulationError as exc:
         error = exc
     finally:

@@ -22,7 +22,6 @@ joint; letting them collide would lock the arm.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +29,8 @@ import numpy as np
 
 from taskdsl.errors import Diagnostic, Location, SpecError, ToolchainError
 from taskdsl.resources import sim_dir
-from taskdsl.spec.types import ObstacleSpec, SceneSpec, Spec, ToolSpec
+from taskdsl.spec.check import MAX_TIMESTEP, scene_diagnostics
+from taskdsl.spec.types import DisturbanceSpec, ObstacleSpec, SceneSpec, Spec, ToolSpec
 
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
 
@@ -43,8 +43,6 @@ SCENE_FILE = "scene.xml"
 TOOL_GEOM = "taskdsl_tool"
 TOOL_SITE = "taskdsl_tool_frame"
 RESERVED_NAMES = ("floor", TOOL_GEOM, TOOL_SITE)
-#: Largest physics step accepted (s): the LWR wrist needs 1 kHz physics under impedance.
-MAX_TIMESTEP = 1e-3
 
 # Collision bits (see the module docstring).
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 1, 0
@@ -118,7 +116,7 @@ def initial_configuration(spec: Spec, robot) -> np.ndarray:
     if scene.initial is None:
         return np.zeros(n)
     q0 = np.asarray(scene.initial, dtype=float)
-    where = scene.loc or spec.loc
+    where = _where(scene, "initial", spec.loc)
     if q0.size == 1:
         q0 = np.full(n, float(q0[0]))
     if q0.shape != (n,):
@@ -158,14 +156,15 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
     """
     scene = scene_of(spec)
     scene_loc = scene.loc or spec.loc
-    diagnostics: list[Diagnostic] = []
-    diagnostics += _check_scene_numbers(scene, scene_loc, control_rate)
-    diagnostics += _check_tool(scene.tool, robot, scene_loc)
-    for obstacle in scene.obstacles:
-        diagnostics += _check_obstacle(obstacle, robot, scene_loc)
-    diagnostics += _check_unique_obstacle_names(scene.obstacles, scene_loc)
-    for disturbance in scene.disturbances:
-        diagnostics += _check_disturbance(disturbance, robot, scene_loc)
+    # Specs built in Python skip the loader: run its robot-free scene checks here too.
+    diagnostics: list[Diagnostic] = list(scene_diagnostics(scene))
+    if not diagnostics:
+        diagnostics += _check_scene_numbers(scene, scene_loc, control_rate)
+        diagnostics += _check_tool(scene.tool, robot, scene_loc)
+        for obstacle in scene.obstacles:
+            diagnostics += _check_obstacle(obstacle, robot, scene_loc)
+        for disturbance in scene.disturbances:
+            diagnostics += _check_disturbance(disturbance, robot, scene_loc)
     frame = wrench_frame(spec)
     if frame is not None and frame not in robot.frame_names and scene.tool is None:
         # A wrench task's unknown frame is the binding stage's error; here we only need a
@@ -252,122 +251,67 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
 
 
 # --- checks -------------------------------------------------------------------------------
+# The spec layer checks what needs no robot (shapes, sizes, signs, windows); these checks
+# need the robot (names, joint count and range) or the controller (its rate).
 
 
-def _finite(values: Sequence[float] | None) -> bool:
-    return values is not None and all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+def _where(record, key: str, fallback: Location | None) -> Location | None:
+    where = getattr(record, "where", None)
+    loc = where(key) if where is not None else None
+    return loc or getattr(record, "loc", None) or fallback
 
 
 def _check_scene_numbers(scene: SceneSpec, loc: Location | None, rate: float | None) -> list[Diagnostic]:
-    out = []
-    if not (isinstance(scene.timestep, (int, float)) and 0.0 < scene.timestep <= MAX_TIMESTEP):
-        out.append(
-            Diagnostic(loc, f"scene.timestep must be in (0, {MAX_TIMESTEP * 1e3:g} ms]; got {scene.timestep!r} s")
+    if rate is None or rate <= 0 or not (0.0 < scene.timestep <= MAX_TIMESTEP):
+        return []
+    ratio = 1.0 / (rate * scene.timestep)
+    if ratio >= 1.0 - 1e-9 and abs(ratio - round(ratio)) <= 1e-6:
+        return []
+    period_ms = 1e3 / rate
+    fits = [period_ms / k for k in range(1, 1000) if period_ms / k <= MAX_TIMESTEP * 1e3 + 1e-12]
+    round_fits = [f"{f:g} ms" for f in fits if abs(f * 1e3 - round(f * 1e3)) < 1e-6][:3]
+    return [
+        Diagnostic(
+            _where(scene, "timestep", loc),
+            f"the control period 1/{rate:g} Hz = {period_ms:g} ms is not a whole number of physics "
+            f"steps of {scene.timestep * 1e3:g} ms; choose a timestep that divides it, e.g. "
+            f"{', '.join(round_fits) or f'{fits[0]:g} ms'}",
         )
-    elif rate is not None and rate > 0:
-        ratio = 1.0 / (rate * scene.timestep)
-        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6:
-            out.append(
-                Diagnostic(
-                    loc,
-                    f"the control period 1/{rate:g} Hz = {1e3 / rate:g} ms is not a whole number of "
-                    f"physics steps of {scene.timestep * 1e3:g} ms; choose e.g. timestep: "
-                    f"{1e3 / rate / max(1, math.ceil(ratio)):g} ms",
-                )
-            )
-    if not (isinstance(scene.duration, (int, float)) and math.isfinite(scene.duration) and scene.duration > 0):
-        out.append(Diagnostic(loc, f"scene.duration must be a positive time; got {scene.duration!r}"))
-    return out
-
-
-_TOOL_SIZES = {"sphere": (1,), "box": (1, 3), "cylinder": (2,)}
-_TOOL_SIZE_HELP = {
-    "sphere": "one value (radius)",
-    "box": "three half extents (or one for a cube)",
-    "cylinder": "two values (radius, half length)",
-}
+    ]
 
 
 def _check_tool(tool: ToolSpec | None, robot, scene_loc: Location | None) -> list[Diagnostic]:
-    if tool is None:
+    if tool is None or tool.frame in robot.frame_names:
         return []
-    loc = tool.loc or scene_loc
-    out = []
-    if tool.frame not in robot.frame_names:
-        out.append(Diagnostic(loc, f"unknown tool frame '{tool.frame}'; available: {', '.join(robot.frame_names)}"))
-    if tool.type not in _TOOL_SIZES:
-        out.append(Diagnostic(loc, f"unknown tool type '{tool.type}'; allowed: {', '.join(_TOOL_SIZES)}"))
-    elif not _finite(tool.size) or len(tool.size) not in _TOOL_SIZES[tool.type] or min(tool.size) <= 0:
-        out.append(
-            Diagnostic(
-                loc,
-                f"tool size {list(tool.size)} is not valid for a {tool.type}: give "
-                f"{_TOOL_SIZE_HELP[tool.type]}, all positive (m)",
-            )
+    return [
+        Diagnostic(
+            _where(tool, "frame", scene_loc),
+            f"unknown tool frame '{tool.frame}'; available: {', '.join(robot.frame_names)}",
         )
-    if not _finite(tool.offset) or len(tool.offset) != 3:
-        out.append(Diagnostic(loc, f"tool offset must be three finite values (m); got {list(tool.offset)}"))
-    return out
+    ]
 
 
 def _check_obstacle(obstacle: ObstacleSpec, robot, scene_loc: Location | None) -> list[Diagnostic]:
-    loc = obstacle.loc or scene_loc
-    label = f"obstacle '{obstacle.name}'"
-    out = []
-    if not obstacle.name or not isinstance(obstacle.name, str):
-        out.append(Diagnostic(loc, "an obstacle needs a name"))
-    elif obstacle.name in RESERVED_NAMES or obstacle.name in robot.body_names:
-        out.append(
-            Diagnostic(
-                loc,
-                f"{label}: the name is taken by the scene or the robot "
-                f"({', '.join(RESERVED_NAMES + tuple(robot.body_names))}); choose another",
-            )
+    taken = RESERVED_NAMES + tuple(robot.body_names)
+    if obstacle.name not in taken:
+        return []
+    return [
+        Diagnostic(
+            _where(obstacle, "name", scene_loc),
+            f"obstacle name '{obstacle.name}' is taken by the scene or the robot ({', '.join(taken)}); choose another",
         )
-    if obstacle.type not in ("box", "plane"):
-        out.append(Diagnostic(loc, f"{label}: unknown type '{obstacle.type}'; allowed: box, plane"))
-    if not _finite(obstacle.position) or len(obstacle.position) != 3:
-        out.append(Diagnostic(loc, f"{label}: position must be three finite values (m, world); got {list(obstacle.position)}"))
-    if obstacle.type == "box" and (
-        not _finite(obstacle.size) or len(obstacle.size) not in (1, 3) or min(obstacle.size) <= 0
-    ):
-        out.append(
-            Diagnostic(loc, f"{label}: a box size is three positive half extents (m), or one for a cube; got {list(obstacle.size)}")
+    ]
+
+
+def _check_disturbance(disturbance: DisturbanceSpec, robot, scene_loc: Location | None) -> list[Diagnostic]:
+    if disturbance.body in robot.body_names:
+        return []
+    return [
+        Diagnostic(
+            _where(disturbance, "body", scene_loc),
+            f"unknown disturbance body '{disturbance.body}'; available: {', '.join(robot.body_names)}",
         )
-    if obstacle.type == "plane" and (
-        not _finite(obstacle.normal) or len(obstacle.normal) != 3 or np.linalg.norm(obstacle.normal) < 1e-9
-    ):
-        out.append(Diagnostic(loc, f"{label}: a plane normal is a non-zero vector of three values; got {list(obstacle.normal)}"))
-    if not (isinstance(obstacle.friction, (int, float)) and math.isfinite(obstacle.friction) and obstacle.friction >= 0):
-        out.append(Diagnostic(loc, f"{label}: friction must be a non-negative number; got {obstacle.friction!r}"))
-    return out
-
-
-def _check_unique_obstacle_names(obstacles: Sequence[ObstacleSpec], scene_loc: Location | None) -> list[Diagnostic]:
-    seen: set[str] = set()
-    out = []
-    for obstacle in obstacles:
-        if obstacle.name in seen:
-            out.append(Diagnostic(obstacle.loc or scene_loc, f"obstacle name '{obstacle.name}' is used twice"))
-        seen.add(obstacle.name)
-    return out
-
-
-def _check_disturbance(disturbance, robot, scene_loc: Location | None) -> list[Diagnostic]:
-    loc = disturbance.loc or scene_loc
-    out = []
-    if disturbance.body not in robot.body_names:
-        out.append(
-            Diagnostic(loc, f"unknown disturbance body '{disturbance.body}'; available: {', '.join(robot.body_names)}")
-        )
-    for key in ("force", "torque"):
-        value = getattr(disturbance, key)
-        if not _finite(value) or len(value) != 3:
-            out.append(Diagnostic(loc, f"disturbance {key} must be three finite values (world frame); got {list(value)}"))
-    start, end = disturbance.start, disturbance.end
-    if not (_finite((start, end)) and 0 <= start < end):
-        out.append(Diagnostic(loc, f"disturbance window needs 0 <= start < end; got start {start!r} s, end {end!r} s"))
-    return out
+    ]
 
 
 # --- building -----------------------------------------------------------------------------
@@ -422,16 +366,16 @@ def _add_tool(body: mujoco.MjsBody, frame_pose: pin.SE3, tool: ToolSpec) -> None
     geom.name = TOOL_GEOM
     kind = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
     geom.type = kind[tool.type]
-    size = list(tool.size) * 3 if tool.type == "box" and len(tool.size) == 1 else list(tool.size)
-    geom.size = (size + [0.0, 0.0, 0.0])[:3]
+    geom.size = (list(tool.size) + [0.0, 0.0, 0.0])[:3]
     geom.pos = frame_pose.translation + frame_pose.rotation @ np.asarray(tool.offset, dtype=float)
     geom.quat = _quat_wxyz(frame_pose.rotation)
     # Massless: Pinocchio's model (the controller's) has no tool mass either.
     geom.mass = 0.0
     geom.density = 0.0
-    # The friction of a contact is the larger of the two geoms'; zero here lets the
-    # obstacle's `friction` decide alone.
+    # Friction and contact dimension of a contact are the larger of the two geoms': zero
+    # friction and condim 1 here let the obstacle's `friction` decide alone.
     geom.friction = [0.0, 0.0, 0.0]
+    geom.condim = 1
     geom.contype, geom.conaffinity = _ROBOT_CONTYPE, _ROBOT_CONAFFINITY
     geom.material = "tool"
 
@@ -442,13 +386,16 @@ def _add_obstacle(world: mujoco.MjsBody, obstacle: ObstacleSpec) -> None:
     geom.pos = list(obstacle.position)
     if obstacle.type == "box":
         geom.type = mujoco.mjtGeom.mjGEOM_BOX
-        size = list(obstacle.size) * 3 if len(obstacle.size) == 1 else list(obstacle.size)
-        geom.size = size
+        geom.size = list(obstacle.size)
     else:
         geom.type = mujoco.mjtGeom.mjGEOM_PLANE
         geom.size = [1.0, 1.0, 0.05]  # drawn extent only; a MuJoCo plane collides everywhere
         geom.quat = _quat_z_to(np.asarray(obstacle.normal, dtype=float))
     geom.friction = [float(obstacle.friction), 0.0, 0.0]
+    # friction: 0 means a frictionless contact (normal force only). Merely zero friction
+    # coefficients on a 3-D contact still add tangential constraint rows, and those made a
+    # pressed, sliding tool chatter against the 500 Hz force loop.
+    geom.condim = 1 if obstacle.friction == 0 else 3
     geom.contype, geom.conaffinity = _ENV_CONTYPE, _ENV_CONAFFINITY
     geom.material = "obstacle"
 

@@ -18,9 +18,10 @@ from taskdsl.sim import _gl
 
 import mujoco  # noqa: E402  (after _gl)
 
-#: Frames per second of the MP4 and its size in pixels (multiples of 16 for H.264).
+#: Frames per second of the MP4 and its size in pixels (multiples of 16 for H.264). Kept
+#: small: rendering on the CPU (llvmpipe) costs about 10 ms per frame at this size.
 FPS = 30
-WIDTH, HEIGHT = 1024, 576
+WIDTH, HEIGHT = 640, 368
 CAMERA = "overview"
 
 

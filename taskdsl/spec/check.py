@@ -28,6 +28,7 @@ from taskdsl.spec.types import (
     DisturbanceSpec,
     LimitsSpec,
     ObstacleSpec,
+    ReversePrioritySpec,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -151,6 +152,22 @@ def controller_diagnostics(controller: ControllerSpec) -> list[Diagnostic]:
         out.error(controller.where("strategy"), f"unknown strategy {controller.strategy!r}; {one_of(str(controller.strategy), STRATEGIES)}")
     if controller.solver not in SOLVERS:
         out.error(controller.where("solver"), f"unknown solver {controller.solver!r}; {one_of(str(controller.solver), SOLVERS)}")
+    if controller.reverse_priority is not None:
+        out.diagnostics += reverse_priority_diagnostics(controller.reverse_priority)
+    return out.diagnostics
+
+
+def reverse_priority_diagnostics(settings: ReversePrioritySpec) -> list[Diagnostic]:
+    """lambda in [0, 1], damping >= 0, threshold and buffers > 0."""
+    out = _Collector()
+    if _finite(out, settings, "lambda", settings.lambda_, "reverse_priority lambda") and not 0.0 <= settings.lambda_ <= 1.0:
+        out.error(settings.where("lambda"), f"reverse_priority lambda must be in [0, 1] (0: no minimum variation, 0.9 in the paper), got {settings.lambda_:g}")
+    _non_negative(out, settings, "damping", settings.damping, "reverse_priority damping (mu_max)")
+    _positive(out, settings, "threshold", settings.threshold, "reverse_priority threshold (epsilon)")
+    for key in ("activation_buffer", "deactivation_buffer", "joint_buffer"):
+        _positive(out, settings, key, getattr(settings, key), f"reverse_priority {key}")
+    if not isinstance(settings.blend, bool):
+        out.error(settings.where("blend"), f"reverse_priority blend must be true or false, got {settings.blend!r}")
     return out.diagnostics
 
 

@@ -18,6 +18,7 @@ from taskdsl.spec.types import (
     DisturbanceSpec,
     LimitsSpec,
     ObstacleSpec,
+    ReversePrioritySpec,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -70,6 +71,19 @@ def _controller(controller: ControllerSpec) -> dict[str, Any]:
         "regularization": controller.regularization,
         "strategy": controller.strategy,
         "solver": controller.solver,
+        **({"reverse_priority": _reverse_priority(controller.reverse_priority)} if controller.reverse_priority is not None else {}),
+    })
+
+
+def _reverse_priority(settings: ReversePrioritySpec) -> dict[str, Any]:
+    return _ordered("reverse_priority", {
+        "lambda": settings.lambda_,
+        "damping": settings.damping,
+        "threshold": settings.threshold,
+        "activation_buffer": settings.activation_buffer,
+        "deactivation_buffer": settings.deactivation_buffer,
+        "joint_buffer": settings.joint_buffer,
+        "blend": settings.blend,
     })
 
 

@@ -28,6 +28,16 @@ KEYS: dict[str, dict[str, str]] = {
         "regularization": "Regularization rho >= 0 of the virtual joint velocities in each QP level.",
         "strategy": "How the hierarchy is solved: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc.",
         "solver": "QP solver of the generated controller: daqp.",
+        "reverse_priority": "Settings of strategy reverse_priority: lambda, damping, threshold and the activation buffers.",
+    },
+    "reverse_priority": {
+        "lambda": "Minimum-variation factor in [0, 1] (Flacco & De Luca, eq. 15): the recursion starts from lambda times the previous command. Default 0.9.",
+        "damping": "Damping factor mu_max >= 0 at a singularity (eq. 7); the paper's mu^2 = 0.1 is 0.316. 0 disables damping. Default 0.05.",
+        "threshold": "Singular values below this epsilon > 0 are damped (eq. 7). Default 0.01.",
+        "activation_buffer": "Activation buffer beta_P > 0 of the range tasks' bounds (eq. 21), in the units of the task values. Default 0.1.",
+        "deactivation_buffer": "Deactivation buffer beta_V > 0 on the nominal task velocity (eq. 22), in task units per second. Default 0.1.",
+        "joint_buffer": "Deactivation buffer beta_V > 0 of the joint safety velocity bounds, an angular velocity (e.g. '5 deg/s'). Default 0.1 rad/s.",
+        "blend": "true: a partly active constraint enters the stages above it in proportion to its activation h (continuous command); false: fully once h > 0, as in the paper (only lambda smooths). Default true.",
     },
     "limits": {
         "position": "Joint position bounds [lower, upper] (angles; each a number or a per-joint list), or one number for +-value.",

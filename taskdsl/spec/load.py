@@ -27,6 +27,7 @@ from taskdsl.spec.types import (
     DisturbanceSpec,
     LimitsSpec,
     ObstacleSpec,
+    ReversePrioritySpec,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -239,6 +240,12 @@ class _Loader:
             values.append(self.number(item, item_dims, what))
         return None if any(v is None for v in values) else tuple(values)
 
+    def boolean(self, node: Node, what: str) -> bool | None:
+        if isinstance(node, ScalarNode) and node.tag == "tag:yaml.org,2002:bool":
+            return bool(self._value(node))
+        self.error(node, f"{what} must be true or false, got {self._describe(node)}")
+        return None
+
     def integer(self, node: Node, what: str) -> Any:
         value = self._value(node) if isinstance(node, ScalarNode) else None
         if isinstance(node, ScalarNode) and isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -326,13 +333,40 @@ class _Loader:
             "regularization": lambda n: self.number(n, Dimension.DIMENSIONLESS, "controller regularization"),
             "strategy": lambda n: self.string(n, "controller strategy"),
             "solver": lambda n: self.string(n, "controller solver"),
+            "reverse_priority": lambda n: None if self._is_null(n) else self._reverse_priority(n),
         }
         failed: set[str] = set()
         field_locs = self._read(entries, readers, values, failed)
+        failed.discard("reverse_priority")  # a broken entry keeps its defaults; its own values are skipped
         controller = ControllerSpec(**values, loc=self.loc(node), field_locs=field_locs)
         self._skip_failed(controller, failed, entries, "controller")
         self._check(check.controller_diagnostics(controller))
         return controller
+
+    def _reverse_priority(self, node: Node) -> ReversePrioritySpec:
+        """``controller.reverse_priority``: the settings of that strategy (plain SI numbers)."""
+        entries = self.mapping(node, "reverse_priority", "controller reverse_priority")
+        if entries is None:
+            return ReversePrioritySpec()
+        what = "reverse_priority"
+        readers: dict[str, Callable[[Node], Any]] = {
+            "lambda": lambda n: self.number(n, Dimension.DIMENSIONLESS, f"{what} lambda"),
+            "damping": lambda n: self.number(n, Dimension.DIMENSIONLESS, f"{what} damping"),
+            "threshold": lambda n: self.number(n, Dimension.DIMENSIONLESS, f"{what} threshold"),
+            "activation_buffer": lambda n: self.number(n, Dimension.ANY, f"{what} activation_buffer"),
+            "deactivation_buffer": lambda n: self.number(n, Dimension.ANY, f"{what} deactivation_buffer"),
+            "joint_buffer": lambda n: self.number(n, Dimension.ANGULAR_VELOCITY, f"{what} joint_buffer"),
+            "blend": lambda n: self.boolean(n, f"{what} blend"),
+        }
+        values: dict[str, Any] = {}
+        failed: set[str] = set()
+        field_locs = self._read(entries, readers, values, failed)
+        if "lambda" in values:  # a Python keyword: the field is lambda_
+            values["lambda_"] = values.pop("lambda")
+        settings = ReversePrioritySpec(**values, loc=self.loc(node), field_locs=field_locs)
+        self._skip_failed(settings, failed, entries, "reverse_priority")
+        self._check(check.reverse_priority_diagnostics(settings))
+        return settings
 
     def _read(
         self, entries: dict[str, _Pair], readers: dict[str, Callable[[Node], Any]], values: dict[str, Any], failed: set[str]

@@ -43,6 +43,15 @@ def json_schema() -> dict[str, Any]:
                 "regularization": {"type": "number", "minimum": 0},
                 "strategy": {"enum": list(STRATEGIES)},
                 "solver": {"enum": list(SOLVERS)},
+                "reverse_priority": _nullable(_object("reverse_priority", {
+                    "lambda": {"type": "number", "minimum": 0, "maximum": 1},
+                    "damping": {"type": "number", "minimum": 0},
+                    "threshold": {"type": "number", "exclusiveMinimum": 0},
+                    "activation_buffer": {"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"type": "string"}]},
+                    "deactivation_buffer": {"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"type": "string"}]},
+                    "joint_buffer": _quantity((Dimension.ANGULAR_VELOCITY,)),
+                    "blend": {"type": "boolean"},
+                })),
             }),
             "limits": _object("limits", {
                 "position": {"anyOf": [

@@ -100,12 +100,45 @@ class RobotSpec(_Located):
 
 
 @dataclass(frozen=True)
+class ReversePrioritySpec(_Located):
+    """Settings of ``strategy: reverse_priority`` (Flacco & De Luca); only that strategy reads them.
+
+    Attributes:
+        lambda_: minimum-variation factor lambda in [0, 1] of eq. (15): the recursion starts
+            from lambda * qdot_{k-1} (YAML key ``lambda``).
+        damping: mu_max >= 0, the damping factor at a singularity, eq. (7) (the paper's
+            mu^2 = 0.1 is ``damping: 0.316``); 0 disables damping.
+        threshold: epsilon > 0 of eq. (7): singular values below it are damped.
+        activation_buffer: beta_P > 0 of eq. (21), in the units of the range tasks' values.
+        deactivation_buffer: beta_V > 0 of eq. (22), in the units of the task velocities.
+        joint_buffer: beta_V of the joint safety constraints (rad/s), > 0.
+        blend: True: a partly active constraint (0 < h < 1) enters the stages above it in
+            proportion to h (continuous); False: fully once h > 0, as in the paper, where
+            only lambda smooths the command.
+    """
+
+    lambda_: float = 0.9
+    damping: float = 0.05
+    threshold: float = 0.01
+    activation_buffer: float = 0.1
+    deactivation_buffer: float = 0.1
+    joint_buffer: float = 0.1
+    blend: bool = True
+    loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        _floats(self, "lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer")
+
+
+@dataclass(frozen=True)
 class ControllerSpec(_Located):
     rate: float = 500.0  # Hz; control period T = 1 / rate
     stiffness: Vector = (200.0,)  # K, Nm/rad (diagonal)
     regularization: float = 0.01  # rho
     strategy: str = "cascade"
     solver: str = "daqp"
+    reverse_priority: ReversePrioritySpec | None = None  # None: the defaults of ReversePrioritySpec
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 

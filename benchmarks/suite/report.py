@@ -1,0 +1,259 @@
+"""The summary of one run: figures, ratios and goals, the PNG and the results README."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .common import RESULTS, Settings, read_result  # noqa: E402
+
+# Goals of issue 6.
+GOALS = {
+    "c_median_us": 10.0,
+    "c_p99_us": 30.0,
+    "speedup_vs_reference": 30.0,
+    "ratio_vs_daqp_hierarchical": 1.5,
+    "python_overhead_us": 5.0,
+    "compile_s": 15.0,
+}
+
+
+def _get(record: dict | None, *path, default=None):
+    for key in path:
+        if not isinstance(record, dict) or key not in record:
+            return default
+        record = record[key]
+    return record
+
+
+def summarize(machine: dict, settings: Settings, durations: dict, failed: list[str]) -> dict:
+    """Collects this run's result files into one summary with ratios and goal checks."""
+    c = read_result("compiled_c")
+    py = read_result("compiled_python")
+    ref = read_result("reference")
+    dq = read_result("daqp_hierarchical")
+    pink = read_result("pink")
+    comp = read_result("compile")
+    mem = read_result("memory")
+    scaling = read_result("scaling")
+    profile = read_result("profile")
+
+    c_med, c_p99 = _get(c, "timing", "median_us"), _get(c, "timing", "p99_us")
+    figures = {
+        "c_median_us": c_med, "c_p99_us": c_p99,
+        "python_median_us": _get(py, "timing", "median_us"), "python_p99_us": _get(py, "timing", "p99_us"),
+        "python_raw_ctypes_median_us": _get(py, "raw_ctypes_call", "median_us"),
+        "reference_median_us": _get(ref, "timing", "median_us"), "reference_p99_us": _get(ref, "timing", "p99_us"),
+        "daqp_hier_python_median_us": _get(dq, "python", "median_us"), "daqp_hier_python_p99_us": _get(dq, "python", "p99_us"),
+        "daqp_hier_c_median_us": _get(dq, "c", "median_us"), "daqp_hier_c_p99_us": _get(dq, "c", "p99_us"),
+        "pink_median_us": _get(pink, "timing", "median_us"), "pink_p99_us": _get(pink, "timing", "p99_us"),
+        "compile_median_s": _get(comp, "median_s"), "compile_cli_cold_s": _get(comp, "cli_cold_process_s"),
+        "bridge_build_first_run_s": _get(comp, "bridge_build_first_run_s"),
+        "bridge_build_fresh_s": _get(comp, "fresh_cache", "bridge_build_s"),
+        "fresh_cache_compile_total_s": _get(comp, "fresh_cache", "total_s"),
+        "peak_rss_kb": _get(mem, "peak_rss_kb"), "allocations_in_loop": _get(mem, "allocations"),
+        "bytes_per_step": _get(mem, "bytes_per_step"), "steps_counted": _get(mem, "steps_counted"),
+        "instructions_per_step": _get(profile, "instructions_per_step"),
+    }
+
+    def ratio(a, b):
+        return a / b if a is not None and b else None
+
+    ratios = {
+        "speedup_vs_reference": ratio(figures["reference_median_us"], c_med),
+        "ratio_vs_daqp_hierarchical": ratio(c_med, figures["daqp_hier_python_median_us"]),
+        "ratio_vs_daqp_hierarchical_c": ratio(c_med, figures["daqp_hier_c_median_us"]),
+        "speedup_vs_pink": ratio(figures["pink_median_us"], c_med),
+        "python_overhead_us": (figures["python_median_us"] - c_med) if figures["python_median_us"] is not None and c_med else None,
+    }
+    checks = {
+        "c_median_us": (c_med, "<="), "c_p99_us": (c_p99, "<="),
+        "speedup_vs_reference": (ratios["speedup_vs_reference"], ">="),
+        "ratio_vs_daqp_hierarchical": (ratios["ratio_vs_daqp_hierarchical"], "<="),
+        "python_overhead_us": (ratios["python_overhead_us"], "<="),
+        "compile_s": (figures["compile_median_s"], "<="),
+    }
+    goals = {}
+    for key, (value, op) in checks.items():
+        met = None if value is None else (value <= GOALS[key] if op == "<=" else value >= GOALS[key])
+        goals[key] = {"value": value, "goal": f"{op} {GOALS[key]:g}", "met": met}
+    goals["zero_allocations"] = {"value": figures["allocations_in_loop"], "goal": "== 0",
+                                 "met": None if figures["allocations_in_loop"] is None else figures["allocations_in_loop"] == 0}
+
+    summary = {"machine": machine, "quick": settings.quick, "durations_s": durations, "failed": failed,
+               "figures": figures, "ratios": ratios, "goals": goals,
+               "scaling": [{"joints": r["joints"], "levels": r["levels"], "rows": r["rows"],
+                            "median_us": r["timing"]["median_us"], "p99_us": r["timing"]["p99_us"]}
+                           for r in _get(scaling, "results", default=[])],
+               "profile_top": _get(profile, "inclusive", default=[])[:12],
+               "pink_note": _get(pink, "skipped")}
+    summary["text"] = _text(summary)
+    return summary
+
+
+def _fmt(value, unit: str = "", digits: int = 1) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}{unit}"
+
+
+def _text(s: dict) -> str:
+    f, r, m = s["figures"], s["ratios"], s["machine"]
+    lines = [f"machine: {m['cpu']}, {m['cores']} cores, {m['date']} (load {m['load_average']})",
+             f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)}",
+             f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, p99 {_fmt(f['python_p99_us'], ' us', 2)}; "
+             f"overhead {_fmt(r['python_overhead_us'], ' us', 2)} (bare ctypes call {_fmt(f['python_raw_ctypes_median_us'], ' us', 2)})",
+             f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up {_fmt(r['speedup_vs_reference'], 'x')}",
+             f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
+             f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)})",
+             f"pink solve_ik:             median {_fmt(f['pink_median_us'], ' us')}" + (f" ({s['pink_note']})" if s["pink_note"] else ""),
+             f"compile (bridge cached):   median {_fmt(f['compile_median_s'], ' s', 2)}; cold CLI process {_fmt(f['compile_cli_cold_s'], ' s', 2)}; "
+             f"bridge build {_fmt(f['bridge_build_fresh_s'] or f['bridge_build_first_run_s'], ' s')}",
+             f"memory: peak RSS {_fmt(f['peak_rss_kb'], ' kB', 0)}; allocations in {f['steps_counted']} steps: {f['allocations_in_loop']}",
+             "goals: " + ", ".join(f"{k} {'met' if g['met'] else 'MISSED' if g['met'] is False else 'n/a'}" for k, g in s["goals"].items())]
+    return "\n".join(lines)
+
+
+def render(summary: dict, history: list[dict]) -> None:
+    """Writes ``results/summary.png`` and ``results/README.md``."""
+    _plot(summary)
+    _readme(summary, history)
+
+
+def _plot(s: dict) -> None:
+    f = s["figures"]
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5.2))
+    bars = [("compiled step\n(C)", f["c_median_us"], f["c_p99_us"]),
+            ("Controller.step\n(Python)", f["python_median_us"], f["python_p99_us"]),
+            ("DAQP hier.\n(C, no kin.)", f["daqp_hier_c_median_us"], f["daqp_hier_c_p99_us"]),
+            ("DAQP hier.\n(Python, no kin.)", f["daqp_hier_python_median_us"], f["daqp_hier_python_p99_us"]),
+            ("pink solve_ik\n(weighted)", f["pink_median_us"], f["pink_p99_us"]),
+            ("qpOASES cascade\n(reference)", f["reference_median_us"], f["reference_p99_us"])]
+    bars = [b for b in bars if b[1] is not None]
+    ax = axes[0]
+    x = range(len(bars))
+    ax.bar([i - 0.2 for i in x], [b[1] for b in bars], 0.4, label="median")
+    ax.bar([i + 0.2 for i in x], [b[2] for b in bars], 0.4, label="p99")
+    ax.set_yscale("log")
+    ax.set_xticks(list(x), [b[0] for b in bars], fontsize=8)
+    ax.set_ylabel("time per call (us, log)")
+    ax.axhline(10, color="k", ls="--", lw=0.8)
+    ax.text(len(bars) - 0.5, 11, "10 us goal", ha="right", fontsize=8)
+    ax.set_title("Table II (LWR, 4 levels): one control step")
+    ax.legend(fontsize=8)
+    for i, b in enumerate(bars):
+        ax.text(i - 0.2, b[1] * 1.08, f"{b[1]:.1f}", ha="center", fontsize=7)
+
+    ax = axes[1]
+    rows = s["scaling"]
+    for joints in sorted({r["joints"] for r in rows}):
+        pts = sorted((r["levels"], r["median_us"]) for r in rows if r["joints"] == joints)
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=f"{joints} joints")
+    ax.set_xlabel("priority levels")
+    ax.set_ylabel("compiled step, median (us)")
+    ax.set_title("scaling: synthetic chains (C harness)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+
+    ax = axes[2]
+    top = [p for p in s["profile_top"] if not p["function"].endswith("_step") and p["share"] < 0.999][:8]
+    if top:
+        ax.barh([p["function"][-38:] for p in top][::-1], [100 * p["share"] for p in top][::-1])
+        ax.set_xlabel("share of the step's instructions (inclusive, %)")
+        ax.set_title(f"callgrind: {s['figures']['instructions_per_step']} instructions per step")
+        ax.tick_params(axis="y", labelsize=7)
+    else:
+        ax.axis("off")
+    m = s["machine"]
+    fig.suptitle(f"taskdsl benchmarks - {m['cpu']}, {m['cores']} cores, {m['date']}" + (" (quick)" if s["quick"] else ""), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(RESULTS / "summary.png", dpi=110)
+    plt.close(fig)
+
+
+def _readme(s: dict, history: list[dict]) -> None:
+    f, r, g, m = s["figures"], s["ratios"], s["goals"], s["machine"]
+    runs = history[-2:] if len(history) >= 2 else history
+
+    def row(label, key, unit, digits=2, source="figures"):
+        cells = [_fmt(h[source].get(key), unit, digits) for h in runs]
+        return f"| {label} | " + " | ".join(cells) + " |"
+
+    def mark(key):
+        met = g[key]["met"]
+        return "met" if met else ("**missed**" if met is False else "n/a")
+
+    header = " | ".join(f"run {h['machine']['date']}{' (quick)' if h['quick'] else ''}" for h in runs)
+    lines = [
+        "# Benchmark results",
+        "",
+        "Written by `python benchmarks/run.py` (DO NOT EDIT by hand). Latest run on "
+        f"**{m['cpu']}, {m['cores']} cores**, {m['date']}, load average {m['load_average']} "
+        "(a shared 2-core VM: figures are noisy; each run's ratios are taken within that run).",
+        "",
+        "![summary](summary.png)",
+        "",
+        "## Table II spec (LWR, 4 task levels + joint safety bounds), median / p99 per call",
+        "",
+        f"| figure | {header} |",
+        "|---" * (len(runs) + 1) + "|",
+        row("compiled step from C, median", "c_median_us", " us"),
+        row("compiled step from C, p99", "c_p99_us", " us"),
+        row("Controller.step from Python, median", "python_median_us", " us"),
+        row("Controller.step from Python, p99", "python_p99_us", " us"),
+        row("bare ctypes call, median", "python_raw_ctypes_median_us", " us"),
+        row("reference cascade (CasADi qpOASES, Python), median", "reference_median_us", " us", 0),
+        row("reference cascade, p99", "reference_p99_us", " us", 0),
+        row("DAQP hierarchical, daqp.solve from Python, median (no kinematics)", "daqp_hier_python_median_us", " us"),
+        row("DAQP hierarchical, daqp_quadprog from C, median (no kinematics)", "daqp_hier_c_median_us", " us"),
+        row("pink solve_ik (weighted IK, not the same problem), median", "pink_median_us", " us", 0),
+        row("compile to a built library (bridge cached), median", "compile_median_s", " s"),
+        row("compile in a cold CLI process (imports included)", "compile_cli_cold_s", " s"),
+        row("one-time bridge build (fresh cache)", "bridge_build_fresh_s", " s", 0),
+        row("one-time bridge build (first run, from its build.log)", "bridge_build_first_run_s", " s", 0),
+        row("peak RSS of the C harness process", "peak_rss_kb", " kB", 0),
+        row("allocations inside the step loop", "allocations_in_loop", "", 0),
+        row("instructions per step (callgrind)", "instructions_per_step", "", 0),
+        "",
+        "## Ratios and goals (issue 6), latest run",
+        "",
+        "| goal | value | target | status |",
+        "|---|---|---|---|",
+        f"| compiled step from C, median | {_fmt(f['c_median_us'], ' us', 2)} | <= 10 us | {mark('c_median_us')} |",
+        f"| compiled step from C, p99 | {_fmt(f['c_p99_us'], ' us', 2)} | <= 30 us | {mark('c_p99_us')} |",
+        f"| speed-up over the interpreted cascade | {_fmt(r['speedup_vs_reference'], 'x')} | >= 30x | {mark('speedup_vs_reference')} |",
+        f"| compiled step / DAQP hierarchical (daqp.solve) | {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)} | <= 1.5x | {mark('ratio_vs_daqp_hierarchical')} |",
+        f"| compiled step / DAQP hierarchical from C (extra) | {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)} | (<= 1.5x) | - |",
+        f"| Python overhead over the C call | {_fmt(r['python_overhead_us'], ' us', 2)} | <= 5 us | {mark('python_overhead_us')} |",
+        f"| compile time, bridge cached | {_fmt(f['compile_median_s'], ' s', 2)} | <= 15 s | {mark('compile_s')} |",
+        f"| allocations per step | {_fmt(f['bytes_per_step'], ' B', 0)} ({f['allocations_in_loop']} calls in {f['steps_counted']} steps) | 0 | {mark('zero_allocations')} |",
+        "",
+        "Notes:",
+        "- The C harness (`codegen/harness/step_harness.c`) is built with the library's flags and linked with the shipped "
+        "`lib<prefix>.so`; it times each call with `clock_gettime` over random states (q within 90% of the limits, "
+        "|K (q_v - q)| below 80% of the torque limit, `target: initial` resolved near q_v).",
+        "- DAQP's hierarchical mode gets the level matrices and bounds evaluated beforehand: its figure excludes the "
+        "kinematics that the compiled step includes. It minimizes row-normalized violations per level, the cascade the raw ones.",
+        "- pink solves a weighted pose + posture problem with limits (no strict priorities): the user's alternative, not an equal problem."
+        + (f" Skipped: {s['pink_note']}" if s["pink_note"] else ""),
+        "",
+        "## Scaling (compiled step from C, median us)",
+        "",
+    ]
+    scaling = s["scaling"]
+    joints = sorted({x["joints"] for x in scaling})
+    levels = sorted({x["levels"] for x in scaling})
+    if scaling:
+        lines.append("| levels | " + " | ".join(f"{j} joints" for j in joints) + " |")
+        lines.append("|---" * (len(joints) + 1) + "|")
+        for lv in levels:
+            cells = []
+            for j in joints:
+                hit = next((x for x in scaling if x["joints"] == j and x["levels"] == lv), None)
+                cells.append(f"{hit['median_us']:.1f} ({hit['rows']} rows)" if hit else "-")
+            lines.append(f"| {lv} | " + " | ".join(cells) + " |")
+    if s["profile_top"]:
+        lines += ["", "## Where the step's instructions go (callgrind, inclusive)", "", "| function | instructions per step | share |", "|---|---|---|"]
+        lines += [f"| `{p['function']}` | {p['instructions_per_step']} | {100 * p['share']:.1f}% |" for p in s["profile_top"]]
+    (RESULTS / "README.md").write_text("\n".join(lines) + "\n")

@@ -1,0 +1,137 @@
+"""``strategy: reverse_priority``: the Reverse Priority recursion with unilateral constraints.
+
+Flacco & De Luca, "Unilateral constraints in the Reverse Priority redundancy resolution
+method" (IROS 2015). No QP: the solution is built from the lowest priority upward,
+
+    qdot^{l+1} = lambda qdot_{k-1}                                           (15)
+    qdot^{p}   = qdot^{p+1} + T^p (J^p T^p)^# (xdot^p - J^p qdot^{p+1})      (12)
+
+where T^p holds the first m_p columns of the (damped) pseudo-inverse of the reverse
+augmented Jacobian J_RA^p = [J^p; J^{p+1}; ...; J^l] (13-14). This module decides how the
+rows of a spec map to RP *stages* (the items of that recursion) and adds the strategy's
+runtime parameters; the arithmetic lives in ``codegen/templates/reverse_priority.c.j2`` and,
+for checking it, in :mod:`taskdsl.runtime.reference_rp`.
+
+Mapping of a spec, highest priority first:
+
+* joint safety: one stage per joint j, a unilateral constraint on qdot_j with both sides
+  qdot_lower_j <= qdot_j <= qdot_upper_j from :func:`taskdsl.levels.joint_velocity_bounds`
+  (position, velocity, acceleration and torque limits), above every task;
+* each priority level, in order: first one stage per row of its *range* tasks (tasks with
+  ``min``/``max``), a unilateral constraint with a lower and an upper side (16-20); then one
+  stage for all rows of its *equality* tasks (``target``), an ordinary RP task whose desired
+  velocity is sigma_dot = Lambda (target - sigma).
+
+A range row is soft for every stage above it and hard for every stage below it: "hard or
+soft by its place in the stack". Within one priority level the constraints are placed above
+the level's equality rows (the paper puts unilateral constraints high in the stack).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from taskdsl.errors import SpecError
+from taskdsl.levels.strategy import Strategy, register
+from taskdsl.spec.types import ReversePrioritySpec, Spec
+from taskdsl.tasks import ParameterTable
+
+JOINT, RANGE, EQUALITY = "joint", "range", "equality"
+
+# Names of the runtime parameters (see add_parameters).
+LAMBDA = "reverse_priority.lambda"
+DAMPING = "reverse_priority.damping"
+THRESHOLD = "reverse_priority.threshold"
+BLEND = "reverse_priority.blend"
+JOINT_BUFFER = "reverse_priority.joint_buffer"
+ACTIVATION_SUFFIX = ".activation_buffer"
+DEACTIVATION_SUFFIX = ".deactivation_buffer"
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One item of the RP recursion.
+
+    Attributes:
+        kind: ``"joint"`` (a joint safety constraint), ``"range"`` (one row of a range task,
+            both sides) or ``"equality"`` (all equality rows of a level).
+        level: 0 for the joint safety constraints, else the 1-based spec level.
+        rows: the stacked task rows of the stage (for ``"joint"``: the joint index).
+        task: the range task a ``"range"`` stage belongs to (its buffers), else ``None``.
+    """
+
+    kind: str
+    level: int
+    rows: tuple[int, ...]
+    task: str | None = None
+
+
+def settings_of(spec: Spec) -> ReversePrioritySpec:
+    """The spec's ``controller.reverse_priority`` settings, or the defaults."""
+    return spec.controller.reverse_priority or ReversePrioritySpec()
+
+
+def is_range_task(task) -> bool:
+    """A task with bounds (min/max) rather than a target: its rows become unilateral constraints."""
+    return task.target is None
+
+
+def stages(hierarchy) -> tuple[Stage, ...]:
+    """The RP stages of a lowered hierarchy, highest priority first.
+
+    A task is a range task when :func:`add_parameters` gave it buffer parameters, so the
+    layout is read from the hierarchy alone (the emitter and the reference both call this).
+    """
+    names = {p.name for p in hierarchy.parameters.parameters}
+    out = [Stage(JOINT, 0, (j,)) for j in range(hierarchy.n)]
+    for level in hierarchy.levels:
+        equality: list[int] = []
+        for task in (t for t in hierarchy.tasks if t.level == level.index):
+            rows = range(task.offset, task.offset + task.dim)
+            if task.name + ACTIVATION_SUFFIX in names:
+                out += [Stage(RANGE, level.index + 1, (r,), task.name) for r in rows]
+            else:
+                equality += rows
+        if equality:
+            out.append(Stage(EQUALITY, level.index + 1, tuple(equality)))
+    return tuple(out)
+
+
+def check(spec: Spec) -> None:
+    """Settings valid for specs built in Python (the loader checks YAML specs already)."""
+    from taskdsl.spec.check import reverse_priority_diagnostics
+
+    settings = spec.controller.reverse_priority
+    if settings is not None:
+        diagnostics = reverse_priority_diagnostics(settings)
+        if diagnostics:
+            raise SpecError(diagnostics)
+
+
+def add_parameters(spec: Spec, parameters: ParameterTable) -> None:
+    """Runtime parameters: lambda (15), mu_max and epsilon (7), blend (0/1), the buffers of (21-22).
+
+    ``<task>.activation_buffer`` (beta_P) and ``<task>.deactivation_buffer`` (beta_V) are
+    added per row of every range task, so that each task can be tuned in its own units.
+    """
+    settings = settings_of(spec)
+    parameters.add(LAMBDA, settings.lambda_)
+    parameters.add(DAMPING, settings.damping)
+    parameters.add(THRESHOLD, settings.threshold)
+    parameters.add(BLEND, 1.0 if settings.blend else 0.0)
+    n = _joint_count(parameters)
+    parameters.add(JOINT_BUFFER, np.full(n, settings.joint_buffer))
+    for task in spec.tasks:
+        if is_range_task(task):
+            k = parameters.symbol(f"{task.name}.min").shape[0]
+            parameters.add(task.name + ACTIVATION_SUFFIX, np.full(k, settings.activation_buffer))
+            parameters.add(task.name + DEACTIVATION_SUFFIX, np.full(k, settings.deactivation_buffer))
+
+
+def _joint_count(parameters: ParameterTable) -> int:
+    return int(parameters.symbol("limits.velocity").shape[0])
+
+
+REVERSE_PRIORITY = register(Strategy("reverse_priority", "reverse_priority.c.j2", check, add_parameters))
