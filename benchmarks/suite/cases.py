@@ -397,10 +397,11 @@ def case_memory(settings: Settings) -> dict:
         passes = max(1, settings.alloc_steps // states.count)
         alloc_report, _, _ = run_timed(counting, TABLE2_STATES, 100, passes, work, states.count, n)
     allocations = sum(alloc_report[k] for k in ("malloc", "calloc", "realloc"))
-    return {"what": "step_harness linked with the shipped .so: VmHWM of the process (includes libc and the state "
-                    "arrays); the counting build links the generated sources with -Wl,--wrap=malloc,calloc,realloc,free",
+    return {"what": "step_harness linked with the shipped .so: VmHWM of the process (libc, the library, the workspace, "
+                    "and the state arrays: see state_data_kb); VmHWM before and after create (read before the states); the counting build links the generated sources with -Wl,--wrap=malloc,calloc,realloc,free",
             "peak_rss_kb": rss_report["peak_rss_kb_end"], "rss_kb_before_create": rss_report["peak_rss_kb_start"],
-            "rss_kb_after_create": rss_report["peak_rss_kb_created"], "steps_counted": alloc_report["calls"],
+            "rss_kb_after_create": rss_report["peak_rss_kb_created"],
+            "state_data_kb": round(TABLE2_STATES.stat().st_size / 1024), "steps_counted": alloc_report["calls"],
             "allocations": allocations, "frees": alloc_report["free"], "bytes": alloc_report["bytes"],
             "allocations_in_create": alloc_report["create_allocations"],
             "bytes_per_step": alloc_report["bytes"] / max(alloc_report["calls"], 1)}

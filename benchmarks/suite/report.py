@@ -55,6 +55,7 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "bridge_build_fresh_s": _get(comp, "fresh_cache", "bridge_build_s"),
         "fresh_cache_compile_total_s": _get(comp, "fresh_cache", "total_s"),
         "peak_rss_kb": _get(mem, "peak_rss_kb"), "allocations_in_loop": _get(mem, "allocations"),
+        "create_rss_kb": (_get(mem, "rss_kb_after_create") - _get(mem, "rss_kb_before_create")) if mem else None,
         "bytes_per_step": _get(mem, "bytes_per_step"), "steps_counted": _get(mem, "steps_counted"),
         "instructions_per_step": _get(profile, "instructions_per_step"),
     }
@@ -213,6 +214,7 @@ def _readme(s: dict, history: list[dict]) -> None:
         row("one-time bridge build (fresh cache)", "bridge_build_fresh_s", " s", 0),
         row("one-time bridge build (first run, from its build.log)", "bridge_build_first_run_s", " s", 0),
         row("peak RSS of the C harness process", "peak_rss_kb", " kB", 0),
+        row("resident memory added by create (workspace, library pages)", "create_rss_kb", " kB", 0),
         row("allocations inside the step loop", "allocations_in_loop", "", 0),
         row("instructions per step (callgrind)", "instructions_per_step", "", 0),
         "",

@@ -92,6 +92,17 @@ int main(int argc, char **argv) {
         return 2;
     }
     rss_start = peak_rss_kb();
+#ifdef TD_COUNT_ALLOC
+    counting = 1;  /* create is counted apart: it shows that the wrap is live */
+#endif
+    ws = TD_FN(_create)();
+#ifdef TD_COUNT_ALLOC
+    counting = 0;
+    create_allocations = n_malloc + n_calloc + n_realloc;
+    n_malloc = n_calloc = n_realloc = n_free = n_bytes = 0;
+#endif
+    if (!ws) { fprintf(stderr, "create failed\n"); return 1; }
+    rss_created = peak_rss_kb();
     f = fopen(argv[1], "rb");
     if (!f || read_all(f, header, sizeof(int64_t), 3) != 0) { fprintf(stderr, "cannot read %s\n", argv[1]); return 2; }
     n = (long)header[0]; np = (long)header[1]; count = (long)header[2];
@@ -115,17 +126,6 @@ int main(int argc, char **argv) {
     }
     fclose(f);
 
-#ifdef TD_COUNT_ALLOC
-    counting = 1;  /* create is counted apart: it shows that the wrap is live */
-#endif
-    ws = TD_FN(_create)();
-#ifdef TD_COUNT_ALLOC
-    counting = 0;
-    create_allocations = n_malloc + n_calloc + n_realloc;
-    n_malloc = n_calloc = n_realloc = n_free = n_bytes = 0;
-#endif
-    if (!ws) { fprintf(stderr, "create failed\n"); return 1; }
-    rss_created = peak_rss_kb();
     for (k = 0; k < warmup; k++) {
         long s = k % count;
         TD_FN(_step)(ws, q + s * n, qv + s * n, qdp + s * n, p + s * np, &out);

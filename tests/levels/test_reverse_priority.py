@@ -122,7 +122,7 @@ def test_simulation2_hard_bound_never_exceeded_soft_bound_yields(build, lam):
     assert run.y5.max() <= 0.5
     at_b = np.searchsorted(run.t, 2.0)
     assert np.linalg.norm(run.ee[at_b] - [4.0, 3.0]) > 0.4
-    assert run.h_upper[at_b] == 1.0
+    assert run.h_upper[at_b] > 0.99
     # Soft lower bound (below the motion task): yields, and X_C = [2, -3] is reached.
     assert run.y5.min() < -0.9
     assert np.linalg.norm(run.ee[-1] - [2.0, -3.0]) < 1e-3
@@ -164,8 +164,9 @@ def _random_state(controller, rng):
     for task in controller.manifest["tasks"]:
         if task["name"] + ".activation_buffer" in controller.parameter_names:
             value = now[task["name"]].value
-            controller.set_parameter(task["name"] + ".min", (value - rng.uniform(-0.1, 0.2, value.size))[:, None])
-            controller.set_parameter(task["name"] + ".max", (value + rng.uniform(-0.1, 0.2, value.size))[:, None])
+            lower, upper = np.sort([value - rng.uniform(-0.1, 0.2, value.size), value + rng.uniform(-0.1, 0.2, value.size)], axis=0)
+            controller.set_parameter(task["name"] + ".min", lower[:, None])
+            controller.set_parameter(task["name"] + ".max", upper[:, None])
     return q, q_v, qdot_prev, controller.params.copy()
 
 

@@ -112,8 +112,9 @@ def test_table2_contact_force_within_bounds_at_rest(runs, name):
     assert fx.min() >= 5.0 - FORCE_TOL and fx.max() <= 10.0 + FORCE_TOL, (fx.min(), fx.max())
     # Pressing straight into a frictionless wall: no tangential force.
     assert np.abs(log["wrench_measured"][settled, 1:3]).max() < 0.05
-    # The controller's own estimate agrees with the measurement at rest.
-    assert np.abs(log["wrench_estimate"][settled, 0] - fx).max() < FORCE_TOL
+    # The controller's own estimate agrees with the measurement at rest, up to the damping
+    # force of the last creep of q toward q_v (q_v is at rest, q not quite: 0.13 N at 5 Nm).
+    assert np.abs(log["wrench_estimate"][settled, 0] - fx).max() < 0.25
 
 
 @pytest.mark.parametrize("name", TABLE2)
