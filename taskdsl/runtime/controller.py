@@ -17,7 +17,7 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 def _output_struct(n: int, rows: int, levels: int) -> type[ctypes.Structure]:
     rows, levels = max(rows, 1), max(levels, 1)
     fields = [("qdot_v", ctypes.c_double * n)]
-    fields += [(name, ctypes.c_double * rows) for name in ("slack", "sigma", "sigma_lower", "sigma_upper", "velocity_lower", "velocity_upper")]
+    fields += [(name, ctypes.c_double * rows) for name in _ROW_FIELDS]
     fields += [("qdot_lower", ctypes.c_double * n), ("qdot_upper", ctypes.c_double * n)]
     fields += [("level_status", ctypes.c_int * levels), ("status", ctypes.c_int), ("iterations", ctypes.c_int)]
     return type("Output", (ctypes.Structure,), {"_fields_": fields})
@@ -31,26 +31,40 @@ class TaskValue:
 
 
 class StepResult:
-    """What one step returned. Arrays are copies (safe to keep)."""
+    """What one step returned: one copy of the C output, read through named views."""
 
-    __slots__ = ("_controller", "qdot_v", "status", "level_status", "slack", "sigma", "sigma_lower", "sigma_upper",
-                 "velocity_lower", "velocity_upper", "joint_velocity_lower", "joint_velocity_upper", "iterations")
+    __slots__ = ("_layout", "_doubles", "_ints")
 
-    def __init__(self, controller: Controller, out) -> None:
-        self._controller = controller
-        rows = controller.rows
-        self.qdot_v = np.array(out.qdot_v)
-        self.status = int(out.status)
-        self.level_status = tuple(out.level_status[: controller.level_count])
-        self.slack = np.array(out.slack)[:rows]
-        self.sigma = np.array(out.sigma)[:rows]
-        self.sigma_lower = np.array(out.sigma_lower)[:rows]
-        self.sigma_upper = np.array(out.sigma_upper)[:rows]
-        self.velocity_lower = np.array(out.velocity_lower)[:rows]
-        self.velocity_upper = np.array(out.velocity_upper)[:rows]
-        self.joint_velocity_lower = np.array(out.qdot_lower)
-        self.joint_velocity_upper = np.array(out.qdot_upper)
-        self.iterations = int(out.iterations)
+    def __init__(self, layout: _Layout, doubles: np.ndarray, ints: np.ndarray) -> None:
+        self._layout = layout
+        self._doubles = doubles
+        self._ints = ints
+
+    def _field(self, name: str) -> np.ndarray:
+        start, stop = self._layout.slices[name]
+        return self._doubles[start:stop]
+
+    qdot_v = property(lambda self: self._field("qdot_v"))
+    slack = property(lambda self: self._field("slack"))
+    sigma = property(lambda self: self._field("sigma"))
+    sigma_lower = property(lambda self: self._field("sigma_lower"))
+    sigma_upper = property(lambda self: self._field("sigma_upper"))
+    velocity_lower = property(lambda self: self._field("velocity_lower"))
+    velocity_upper = property(lambda self: self._field("velocity_upper"))
+    joint_velocity_lower = property(lambda self: self._field("qdot_lower"))
+    joint_velocity_upper = property(lambda self: self._field("qdot_upper"))
+
+    @property
+    def level_status(self) -> tuple[int, ...]:
+        return tuple(int(v) for v in self._ints[: self._layout.levels])
+
+    @property
+    def status(self) -> int:
+        return int(self._ints[self._layout.levels_alloc])
+
+    @property
+    def iterations(self) -> int:
+        return int(self._ints[self._layout.levels_alloc + 1])
 
     @property
     def ok(self) -> bool:
@@ -59,15 +73,41 @@ class StepResult:
     @property
     def slacks(self) -> tuple[np.ndarray, ...]:
         """The slack of each level's own rows."""
-        return tuple(self.slack[lv["offset"]: lv["offset"] + lv["dim"]] for lv in self._controller.manifest["levels"])
+        slack = self.slack
+        return tuple(slack[lv["offset"]: lv["offset"] + lv["dim"]] for lv in self._layout.manifest["levels"])
 
     @property
     def tasks(self) -> dict[str, TaskValue]:
+        """Per task: its value, lower and upper bound (in its subspace)."""
         out = {}
-        for task in self._controller.manifest["tasks"]:
+        for task in self._layout.manifest["tasks"]:
             rows = slice(task["offset"], task["offset"] + task["dim"])
             out[task["name"]] = TaskValue(self.sigma[rows], self.sigma_lower[rows], self.sigma_upper[rows])
         return out
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where each output lives in the C output struct (doubles first, then ints)."""
+
+    manifest: dict
+    slices: dict[str, tuple[int, int]]
+    doubles: int
+    levels: int
+    levels_alloc: int
+
+    @classmethod
+    def of(cls, manifest: dict) -> _Layout:
+        n, rows = int(manifest["n"]), int(manifest["rows"])
+        rows_alloc, levels = max(rows, 1), len(manifest["levels"])
+        slices, offset = {}, 0
+        for name, size, used in [("qdot_v", n, n)] + [(f, rows_alloc, rows) for f in _ROW_FIELDS] + [("qdot_lower", n, n), ("qdot_upper", n, n)]:
+            slices[name] = (offset, offset + used)
+            offset += size
+        return cls(manifest, slices, offset, levels, max(levels, 1))
+
+
+_ROW_FIELDS = ("slack", "sigma", "sigma_lower", "sigma_upper", "velocity_lower", "velocity_upper")
 
 
 class Controller:
@@ -100,7 +140,8 @@ class Controller:
         self._destroy = getattr(self._lib, f"{prefix}_destroy")
         self._destroy.argtypes = [ctypes.c_void_p]
         self._step = getattr(self._lib, f"{prefix}_step")
-        self._step.argtypes = [ctypes.c_void_p, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, ctypes.POINTER(self._output_type)]
+        # Plain addresses: cheaper per call than ctypes pointer objects.
+        self._step.argtypes = [ctypes.c_void_p] * 6
         self._step.restype = ctypes.c_int
         self._defaults = getattr(self._lib, f"{prefix}_default_parameters")
         self._defaults.argtypes = [_DOUBLE_P]
@@ -110,10 +151,16 @@ class Controller:
         if not self._workspace:
             raise TaskdslError("controller workspace allocation failed")
         self._out = self._output_type()
-        self._out_p = ctypes.pointer(self._out)
+        self._out_address = ctypes.addressof(self._out)
+        self._layout = _Layout.of(m)
+        self._out_doubles = np.frombuffer(self._out, dtype=np.float64, count=self._layout.doubles)
+        self._out_ints = np.frombuffer(self._out, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles)
         self.params = np.zeros(int(m["parameter_count"]))
         self._defaults(self.params.ctypes.data_as(_DOUBLE_P))
         self.qdot_prev = np.zeros(self.n)
+        self._q, self._q_v, self._qdot = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
+        self._p = np.zeros_like(self.params)
+        self._addresses = tuple(a.ctypes.data for a in (self._q, self._q_v, self._qdot, self._p))
         self._params_by_name = {p["name"]: p for p in m["parameters"]}
 
     def __del__(self) -> None:
@@ -159,13 +206,14 @@ class Controller:
 
     # -- the step ---------------------------------------------------------------------
     def step(self, q, q_v, params=None) -> StepResult:
-        q = np.ascontiguousarray(q, dtype=float)
-        q_v = np.ascontiguousarray(q_v, dtype=float)
-        p = self.params if params is None else np.ascontiguousarray(params, dtype=float)
-        if q.shape != (self.n,) or q_v.shape != (self.n,) or p.shape != self.params.shape:
-            raise ValueError(f"step expects q and q_v of size {self.n} and params of size {self.params.size}")
-        self._step(self._workspace, q.ctypes.data_as(_DOUBLE_P), q_v.ctypes.data_as(_DOUBLE_P),
-                   self.qdot_prev.ctypes.data_as(_DOUBLE_P), p.ctypes.data_as(_DOUBLE_P), self._out_p)
-        result = StepResult(self, self._out)
-        self.qdot_prev = result.qdot_v.copy()
+        """One control step from measured q and virtual q_v (params: default ``self.params``)."""
+        # Inputs are copied into fixed buffers whose addresses were taken once: asking numpy
+        # for an array's address costs microseconds per call.
+        self._q[:] = q
+        self._q_v[:] = q_v
+        self._p[:] = self.params if params is None else params
+        self._qdot[:] = self.qdot_prev
+        self._step(self._workspace, self._addresses[0], self._addresses[1], self._addresses[2], self._addresses[3], self._out_address)
+        result = StepResult(self._layout, self._out_doubles.copy(), self._out_ints.copy())
+        self.qdot_prev = result.qdot_v
         return result

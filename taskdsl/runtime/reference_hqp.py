@@ -136,7 +136,7 @@ def lexicographic_solve(hierarchy: Hierarchy, data: dict[str, np.ndarray], toler
         # A whisper of regularization keeps the QCQP's solution unique; 1e-12 moves V by
         # far less than the tolerance the tests use.
         solver = ca.nlpsol("lex", "ipopt", {"x": x, "f": cost + 1e-12 * ca.sumsqr(qdot), "g": g},
-                           {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "acceptable_tol": 1e-10}})
+                           {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11, "acceptable_tol": 1e-10, "acceptable_constr_viol_tol": 1e-10}})
         sol = solver(x0=solution, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         solution = np.array(sol["x"]).ravel()
         optimal.append(float(sol["f"]))

@@ -16,8 +16,9 @@ key                     shape       meaning
 ``tau_impedance``       (N, n)      its static part ``K (q_v[k+1] - q[k])``, Nm: the torque
                                     that the spec's torque limit bounds
 ``wrench_measured``     (N, 6)      contact wrench the tool exerts on the environment,
-                                    from MuJoCo's contacts: force (N) and moment about the
-                                    tool frame origin (Nm), world axes
+                                    from MuJoCo force/torque sensors at the tool frame
+                                    (the tool's contacts only): force (N) and moment about
+                                    the tool frame origin (Nm), world axes
 ``wrench_estimate``     (N, 6)      the static estimate ``h = (J^T)^+ K (q_v - q)`` at the
                                     measured q, same frame (Pinocchio, LOCAL_WORLD_ALIGNED)
 ``tool_position``       (N, 3)      measured tool frame origin (world), m
@@ -30,7 +31,7 @@ key                     shape       meaning
 
 ``meta`` (JSON) holds the names, the limits, the rates and whether the run completed.
 The wrench rows are ``fx, fy, fz, tx, ty, tz``; ``wrench_measured`` is zero without
-contact and NaN-free; both wrench arrays are NaN when the scene has no tool frame.
+contact; both wrench arrays are NaN when the scene has no tool frame.
 """
 
 from __future__ import annotations

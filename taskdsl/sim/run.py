@@ -274,9 +274,27 @@ class ImpedanceArm:
     def contact_wrench(self) -> np.ndarray:
         """Wrench the tool exerts on the environment: (fx, fy, fz, tx, ty, tz), world axes.
 
-        The sum over the tool geom's contacts (from the last physics step) of each contact
-        force, with the moment taken about the tool frame origin. This is the sign of the
-        controller's static wrench h: pressing into a wall in +x gives fx > 0.
+        Read from MuJoCo's force and torque sensors at the tool frame, which sits on a
+        massless body welded to the arm that carries the tool geom: the reaction there is
+        the tool's contact wrench alone, with the moment about the tool frame origin. This is
+        the sign of the controller's static wrench h: pressing into a wall in +x gives
+        fx > 0. Zero without contact; NaN without a tool frame.
+        """
+        adr = self.scene.tool_sensor_adr
+        if adr < 0:
+            return np.full(6, math.nan)
+        d = self.data
+        rotation = d.site_xmat[self.scene.tool_site].reshape(3, 3)
+        reading = d.sensordata[adr : adr + 6]
+        out = np.empty(6)
+        out[:3] = rotation @ reading[:3]
+        out[3:] = rotation @ reading[3:]
+        return out
+
+    def contact_wrench_from_contacts(self) -> np.ndarray:
+        """The same wrench as :meth:`contact_wrench`, summed over the tool geom's contacts.
+
+        A cross-check of the sensors (slower: a Python loop over the contacts).
         """
         out = np.zeros(6)
         tool = self.scene.tool_geom
@@ -299,14 +317,8 @@ class ImpedanceArm:
             sign = 1.0 if geoms[i, 0] == tool else -1.0
             force = sign * (f6[:3] @ rows)
             torque = sign * (f6[3:] @ rows)
-            r = positions[i] - origin
-            out[0] += force[0]
-            out[1] += force[1]
-            out[2] += force[2]
-            # r x force, written out: np.cross costs ten times more on 3-vectors.
-            out[3] += torque[0] + r[1] * force[2] - r[2] * force[1]
-            out[4] += torque[1] + r[2] * force[0] - r[0] * force[2]
-            out[5] += torque[2] + r[0] * force[1] - r[1] * force[0]
+            out[:3] += force
+            out[3:] += torque + np.cross(positions[i] - origin, force)
         return out
 
 

@@ -41,8 +41,11 @@ import pinocchio as pin  # noqa: E402
 SCENE_FILE = "scene.xml"
 #: Names the scene builder gives its own elements (obstacle names may not take them).
 TOOL_GEOM = "taskdsl_tool"
+TOOL_BODY = "taskdsl_tool_body"
 TOOL_SITE = "taskdsl_tool_frame"
-RESERVED_NAMES = ("floor", TOOL_GEOM, TOOL_SITE)
+TOOL_FORCE = "taskdsl_tool_force"
+TOOL_TORQUE = "taskdsl_tool_torque"
+RESERVED_NAMES = ("floor", TOOL_GEOM, TOOL_BODY, TOOL_SITE)
 
 # Collision bits (see the module docstring).
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 1, 0
@@ -64,7 +67,10 @@ class Scene:
             when the scene has no tool and the spec no wrench task.
         tool_site: MuJoCo site at :attr:`tool_frame` (-1 if none).
         tool_geom: MuJoCo geom of the tool (-1 if the scene has no tool).
-        tool_body: MuJoCo body that carries the tool site (-1 if none).
+        tool_body: the massless MuJoCo body welded at the tool frame that carries the tool
+            site and geom (-1 if none).
+        tool_sensor_adr: address in ``sensordata`` of the tool's force (3) then torque (3)
+            sensor readings (-1 if none).
         obstacle_geoms: obstacle name -> MuJoCo geom id.
         disturbance_bodies: MuJoCo body id of each :class:`DisturbanceSpec`, in order.
         timestep: physics step, s.
@@ -79,6 +85,7 @@ class Scene:
     tool_site: int
     tool_geom: int
     tool_body: int
+    tool_sensor_adr: int
     obstacle_geoms: dict[str, int]
     disturbance_bodies: tuple[int, ...]
     timestep: float
@@ -206,15 +213,26 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
         geom.material = "robot"
 
     if frame is not None:
+        # A massless body welded at the tool frame carries the site and the tool geom. Its
+        # force/torque sensors then read the reaction to the tool's contacts alone (no
+        # weight, no inertia, no other link's contacts), computed by MuJoCo in C.
         body_name, pose = _frame_in_mujoco_body(robot, frame, mjspec)
-        site = mjspec.body(body_name).add_site()
+        tool_body = mjspec.body(body_name).add_body()
+        tool_body.name = TOOL_BODY
+        tool_body.pos = pose.translation
+        tool_body.quat = _quat_wxyz(pose.rotation)
+        site = tool_body.add_site()
         site.name = TOOL_SITE
-        site.pos = pose.translation
-        site.quat = _quat_wxyz(pose.rotation)
         site.size = [0.005, 0.005, 0.005]
-        site.group = 3  # hidden by default in the viewer; rendering it would hide the tool
+        site.group = 3  # hidden by default in the viewer; drawn, it would hide the tool
+        for kind, name in ((mujoco.mjtSensor.mjSENS_FORCE, TOOL_FORCE), (mujoco.mjtSensor.mjSENS_TORQUE, TOOL_TORQUE)):
+            sensor = mjspec.add_sensor()
+            sensor.name = name
+            sensor.type = kind
+            sensor.objtype = mujoco.mjtObj.mjOBJ_SITE
+            sensor.objname = TOOL_SITE
         if scene.tool is not None:
-            _add_tool(mjspec.body(body_name), pose, scene.tool)
+            _add_tool(tool_body, scene.tool)
 
     for obstacle in scene.obstacles:
         _add_obstacle(mjspec.worldbody, obstacle)
@@ -241,6 +259,7 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
         tool_site=tool_site,
         tool_geom=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, TOOL_GEOM) if scene.tool else -1,
         tool_body=int(model.site_bodyid[tool_site]) if tool_site >= 0 else -1,
+        tool_sensor_adr=_sensor_adr(model, TOOL_FORCE) if tool_site >= 0 else -1,
         obstacle_geoms={o.name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, o.name) for o in scene.obstacles},
         disturbance_bodies=tuple(
             mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, d.body) for d in scene.disturbances
@@ -361,14 +380,13 @@ def _frame_in_mujoco_body(robot, frame: str, mjspec: mujoco.MjSpec) -> tuple[str
     raise SpecError(f"MuJoCo has no joint '{joint_name}' that frame '{frame}' hangs on")
 
 
-def _add_tool(body: mujoco.MjsBody, frame_pose: pin.SE3, tool: ToolSpec) -> None:
+def _add_tool(body: mujoco.MjsBody, tool: ToolSpec) -> None:
     geom = body.add_geom()
     geom.name = TOOL_GEOM
     kind = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
     geom.type = kind[tool.type]
     geom.size = (list(tool.size) + [0.0, 0.0, 0.0])[:3]
-    geom.pos = frame_pose.translation + frame_pose.rotation @ np.asarray(tool.offset, dtype=float)
-    geom.quat = _quat_wxyz(frame_pose.rotation)
+    geom.pos = list(tool.offset)
     # Massless: Pinocchio's model (the controller's) has no tool mass either.
     geom.mass = 0.0
     geom.density = 0.0
@@ -398,6 +416,14 @@ def _add_obstacle(world: mujoco.MjsBody, obstacle: ObstacleSpec) -> None:
     geom.condim = 1 if obstacle.friction == 0 else 3
     geom.contype, geom.conaffinity = _ENV_CONTYPE, _ENV_CONAFFINITY
     geom.material = "obstacle"
+
+
+def _sensor_adr(model: mujoco.MjModel, name: str) -> int:
+    force = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+    torque = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, TOOL_TORQUE)
+    adr = int(model.sensor_adr[force])
+    assert model.sensor_adr[torque] == adr + 3  # added one after the other
+    return adr
 
 
 def _quat_wxyz(rotation: np.ndarray) -> np.ndarray:

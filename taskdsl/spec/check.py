@@ -29,6 +29,7 @@ from taskdsl.spec.types import (
     LimitsSpec,
     ObstacleSpec,
     ReversePrioritySpec,
+    GhcSpec,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -98,6 +99,8 @@ def spec_diagnostics(spec: Spec) -> list[Diagnostic]:
     for task in spec.tasks:
         diagnostics += task_diagnostics(task)
     diagnostics += duplicate_name_diagnostics(spec.tasks, "task")
+    if spec.controller.ghc is not None:
+        diagnostics += ghc_task_diagnostics(spec.controller.ghc, spec.tasks)
     if spec.scene is not None:
         diagnostics += scene_diagnostics(spec.scene)
     return diagnostics
@@ -154,6 +157,68 @@ def controller_diagnostics(controller: ControllerSpec) -> list[Diagnostic]:
         out.error(controller.where("solver"), f"unknown solver {controller.solver!r}; {one_of(str(controller.solver), SOLVERS)}")
     if controller.reverse_priority is not None:
         out.diagnostics += reverse_priority_diagnostics(controller.reverse_priority)
+    if controller.ghc is not None:
+        out.diagnostics += ghc_diagnostics(controller.ghc)
+    return out.diagnostics
+
+
+def ghc_diagnostics(settings: GhcSpec) -> list[Diagnostic]:
+    """Tolerance > 0, soft alphas in [0, 1], schedule in time order without overlaps."""
+    out = _Collector()
+    _positive(out, settings, "tolerance", settings.tolerance, "ghc tolerance (epsilon)")
+    stages = settings.schedule
+    relations = list(settings.priorities) + [r for stage in stages for r in stage.priorities]
+    for relation in relations:
+        if relation.kind == "soft" and _finite(out, relation, "alpha", relation.alpha, "ghc alpha") and not 0.0 <= relation.alpha <= 1.0:
+            out.error(relation.where("alpha"), f"ghc alpha of '{relation.tasks[0]} > {relation.tasks[1]}' must be in [0, 1] (1: strictly higher, 0: strictly lower), got {relation.alpha:g}")
+    end = -math.inf
+    for index, stage in enumerate(stages, start=1):
+        timed = _finite(out, stage, "at", stage.at, f"ghc schedule entry {index} 'at'")
+        timed = _non_negative(out, stage, "duration", stage.duration, f"ghc schedule entry {index} duration") and timed
+        if timed and stage.at < end:
+            out.error(stage.where("at"), f"ghc schedule entry {index} starts at {stage.at:g} s, before the previous transition ends ({end:g} s); transitions must not overlap")
+        if timed:
+            end = max(end, stage.at + stage.duration)
+    return out.diagnostics
+
+
+def ghc_task_diagnostics(settings: GhcSpec, tasks: Iterable[TaskSpec]) -> list[Diagnostic]:
+    """Every name is a task; insertions and removals alternate; no relation names an absent task."""
+    out = _Collector()
+    names = [task.name for task in tasks]
+    present = set(names)
+
+    def known(name: str, where: Location | None) -> bool:
+        if name not in names:
+            out.error(where, f"ghc: unknown task '{name}'; {one_of(name, names)}")
+            return False
+        return True
+
+    def relations(items, what: str) -> None:
+        for relation in items:
+            if len(set(relation.tasks)) != len(relation.tasks):
+                out.error(relation.loc, f"{what}: a task cannot be related to itself ({' > '.join(relation.tasks)})")
+            for name in relation.tasks:
+                if known(name, relation.loc) and name not in present:
+                    out.error(relation.loc, f"{what}: task '{name}' is removed at this point; insert it first (or in the same schedule entry)")
+
+    for name in settings.absent:
+        if known(name, settings.where("absent")):
+            present.discard(name)
+    relations(settings.priorities, "ghc priorities")
+    for index, stage in enumerate(settings.schedule, start=1):
+        what = f"ghc schedule entry {index}"
+        for name in stage.remove:
+            if known(name, stage.where("remove")):
+                if name not in present:
+                    out.error(stage.where("remove"), f"{what}: task '{name}' is already removed")
+                present.discard(name)
+        for name in stage.insert:
+            if known(name, stage.where("insert")):
+                if name in present and name not in stage.remove:
+                    out.error(stage.where("insert"), f"{what}: task '{name}' is present already; only a removed (or absent) task can be inserted")
+                present.add(name)
+        relations(stage.priorities, what)
     return out.diagnostics
 
 

@@ -19,6 +19,8 @@ from taskdsl.spec.types import (
     LimitsSpec,
     ObstacleSpec,
     ReversePrioritySpec,
+    GhcSpec,
+    PriorityRelation,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -72,7 +74,34 @@ def _controller(controller: ControllerSpec) -> dict[str, Any]:
         "strategy": controller.strategy,
         "solver": controller.solver,
         **({"reverse_priority": _reverse_priority(controller.reverse_priority)} if controller.reverse_priority is not None else {}),
+        **({"ghc": _ghc(controller.ghc)} if controller.ghc is not None else {}),
     })
+
+
+def _relation(relation: PriorityRelation) -> Any:
+    if relation.kind == "soft":
+        return {f"{relation.tasks[0]} > {relation.tasks[1]}": relation.alpha}
+    return (" = " if relation.kind == "equal" else " > ").join(relation.tasks)
+
+
+def _ghc(settings: GhcSpec) -> dict[str, Any]:
+    values: dict[str, Any] = {"tolerance": settings.tolerance}
+    if settings.priorities:
+        values["priorities"] = [_relation(r) for r in settings.priorities]
+    if settings.absent:
+        values["absent"] = list(settings.absent)
+    if settings.schedule:
+        values["schedule"] = [
+            _ordered("ghc_stage", {
+                "at": stage.at,
+                "duration": stage.duration,
+                **({"priorities": [_relation(r) for r in stage.priorities]} if stage.priorities else {}),
+                **({"insert": list(stage.insert)} if stage.insert else {}),
+                **({"remove": list(stage.remove)} if stage.remove else {}),
+            })
+            for stage in settings.schedule
+        ]
+    return _ordered("ghc", values)
 
 
 def _reverse_priority(settings: ReversePrioritySpec) -> dict[str, Any]:

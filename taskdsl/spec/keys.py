@@ -29,6 +29,23 @@ KEYS: dict[str, dict[str, str]] = {
         "strategy": "How the hierarchy is solved: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc.",
         "solver": "QP solver of the generated controller: daqp.",
         "reverse_priority": "Settings of strategy reverse_priority: lambda, damping, threshold and the activation buffers.",
+        "ghc": "Settings of strategy ghc: the priority matrix (pairwise priorities), its schedule over time, the Gram-Schmidt tolerance.",
+    },
+    "ghc": {
+        "tolerance": "Gram-Schmidt tolerance epsilon > 0 of the generalized projectors (Liu et al., Algorithm 2): a row whose remainder is shorter is dependent. Default 1e-6.",
+        "priorities": (
+            "Pairwise priorities over the tasks' priority numbers: 'a > b > c' (strict, alpha = 1 / 0), "
+            "{'a > b': alpha} (soft: alpha_ba = alpha, alpha_ab = 1 - alpha, alpha in [0, 1]) or 'a = b' (weighted, alpha = 0 both ways)."
+        ),
+        "absent": "Tasks that start removed (alpha_ii = 1), for the schedule to insert.",
+        "schedule": "Priority changes over time, in order: each {at, duration, priorities, insert, remove}, smoothed by eq. (20).",
+    },
+    "ghc_stage": {
+        "at": "Start of the transition (a time, e.g. '4 s').",
+        "duration": "Length of the transition (a time >= 0; 0 switches at once). Default 1 s.",
+        "priorities": "Pairwise priorities that hold after the transition (same forms as controller.ghc.priorities); other pairs keep their values.",
+        "insert": "Tasks inserted by this transition (alpha_ii 1 -> 0).",
+        "remove": "Tasks removed by this transition (alpha_ii 0 -> 1; no task stays projected below them).",
     },
     "reverse_priority": {
         "lambda": "Minimum-variation factor in [0, 1] (Flacco & De Luca, eq. 15): the recursion starts from lambda times the previous command. Default 0.9.",
@@ -98,6 +115,7 @@ REQUIRED: dict[str, tuple[str, ...]] = {
     "task": ("name", "type"),
     "obstacle": ("name", "type"),
     "disturbance": ("body",),
+    "ghc_stage": ("at",),
 }
 
 # Unit kind of each row of a task's value (joint tasks: every joint).

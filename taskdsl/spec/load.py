@@ -28,6 +28,9 @@ from taskdsl.spec.types import (
     LimitsSpec,
     ObstacleSpec,
     ReversePrioritySpec,
+    GhcSpec,
+    PriorityRelation,
+    PriorityStage,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -291,6 +294,8 @@ class _Loader:
         )
         if robot is not None and robot.loc is not None:
             self.diagnostics += check.robot_diagnostics(robot, spec.base_dir)
+        if controller.ghc is not None:  # task names are known only now
+            self._check(check.ghc_task_diagnostics(controller.ghc, tasks))
         return spec
 
     def _check(self, diagnostics: list[Diagnostic]) -> None:
@@ -334,10 +339,12 @@ class _Loader:
             "strategy": lambda n: self.string(n, "controller strategy"),
             "solver": lambda n: self.string(n, "controller solver"),
             "reverse_priority": lambda n: None if self._is_null(n) else self._reverse_priority(n),
+            "ghc": lambda n: None if self._is_null(n) else self._ghc(n),
         }
         failed: set[str] = set()
         field_locs = self._read(entries, readers, values, failed)
         failed.discard("reverse_priority")  # a broken entry keeps its defaults; its own values are skipped
+        failed.discard("ghc")  # likewise
         controller = ControllerSpec(**values, loc=self.loc(node), field_locs=field_locs)
         self._skip_failed(controller, failed, entries, "controller")
         self._check(check.controller_diagnostics(controller))
@@ -367,6 +374,90 @@ class _Loader:
         self._skip_failed(settings, failed, entries, "reverse_priority")
         self._check(check.reverse_priority_diagnostics(settings))
         return settings
+
+    def _ghc(self, node: Node) -> GhcSpec:
+        """``controller.ghc``: the priority matrix, its schedule and the Gram-Schmidt tolerance."""
+        entries = self.mapping(node, "ghc", "controller ghc")
+        if entries is None:
+            return GhcSpec()
+        readers: dict[str, Callable[[Node], Any]] = {
+            "tolerance": lambda n: self.number(n, Dimension.DIMENSIONLESS, "ghc tolerance"),
+            "priorities": lambda n: self._relations(n, "ghc priorities"),
+            "absent": lambda n: self._names(n, "ghc absent"),
+            "schedule": lambda n: self._stages(n),
+        }
+        values: dict[str, Any] = {}
+        failed: set[str] = set()
+        field_locs = self._read(entries, readers, values, failed)
+        settings = GhcSpec(**values, loc=self.loc(node), field_locs=field_locs)
+        self._skip_failed(settings, failed, entries, "ghc")
+        self._check(check.ghc_diagnostics(settings))
+        return settings
+
+    def _names(self, node: Node, what: str) -> tuple[str, ...] | None:
+        """A task name or a list of task names."""
+        if self._is_null(node):
+            return ()
+        items = node.value if isinstance(node, SequenceNode) else [node]
+        names = [self.string(item, f"{what} (task names)") for item in items]
+        return None if any(name is None for name in names) else tuple(names)
+
+    def _relations(self, node: Node, what: str) -> tuple[PriorityRelation, ...] | None:
+        """A list of 'a > b > c', 'a = b' or {'a > b': alpha} items (one item alone is a list too)."""
+        if self._is_null(node):
+            return ()
+        items = node.value if isinstance(node, SequenceNode) else [node]
+        relations = [self._relation(item, what) for item in items]
+        return None if any(r is None for r in relations) else tuple(relations)
+
+    def _relation(self, node: Node, what: str) -> PriorityRelation | None:
+        forms = "'a > b > c' (strict), 'a = b' (weighted) or {'a > b': alpha} (soft, alpha in [0, 1])"
+        if isinstance(node, MappingNode) and len(node.value) == 1:
+            key_node, value_node = node.value[0]
+            names = self._chain(key_node, what, forms, ">")
+            if names is None:
+                return None
+            if len(names) != 2:
+                self.error(key_node, f"{what}: a soft priority relates two tasks, as {{'a > b': alpha}}; got {len(names)}")
+                return None
+            alpha = self.number(value_node, Dimension.DIMENSIONLESS, f"{what} alpha of '{names[0]} > {names[1]}'")
+            if alpha is None:
+                return None
+            return PriorityRelation(names, "soft", alpha, loc=self.loc(key_node), field_locs={"alpha": self.loc(value_node)})
+        if not (isinstance(node, ScalarNode) and node.tag == "tag:yaml.org,2002:str"):
+            self.error(node, f"{what}: each item must be {forms}, got {self._describe(node)}")
+            return None
+        operator = "=" if "=" in node.value and ">" not in node.value else ">"
+        names = self._chain(node, what, forms, operator)
+        if names is None:
+            return None
+        return PriorityRelation(names, "equal" if operator == "=" else "strict", loc=self.loc(node))
+
+    def _chain(self, node: Node, what: str, forms: str, operator: str) -> tuple[str, ...] | None:
+        text = node.value if isinstance(node, ScalarNode) and isinstance(node.value, str) else None
+        parts = [part.strip() for part in text.split(operator)] if text is not None else []
+        if len(parts) < 2 or not all(check.IDENTIFIER.match(part) for part in parts):
+            self.error(node, f"{what}: expected {forms}, got {text!r}" if text is not None else f"{what}: expected {forms}")
+            return None
+        return tuple(parts)
+
+    def _stages(self, node: Node) -> tuple[PriorityStage, ...] | None:
+        if self._is_null(node):
+            return ()
+        if not isinstance(node, SequenceNode):
+            self.error(node, f"ghc schedule must be a list of {{at, duration, priorities, insert, remove}}, got {self._describe(node)}")
+            return None
+        return tuple(self._stage(item, index) for index, item in enumerate(node.value, start=1))
+
+    def _stage(self, node: Node, index: int) -> PriorityStage:
+        what = f"ghc schedule entry {index}"
+        return self._record(node, "ghc_stage", what, {
+            "at": lambda n: self.number(n, Dimension.TIME, f"{what} 'at'"),
+            "duration": lambda n: self.number(n, Dimension.TIME, f"{what} duration"),
+            "priorities": lambda n: self._relations(n, f"{what} priorities"),
+            "insert": lambda n: self._names(n, f"{what} insert"),
+            "remove": lambda n: self._names(n, f"{what} remove"),
+        }, lambda values, **where: PriorityStage(**{"at": 0.0, **values}, **where))
 
     def _read(
         self, entries: dict[str, _Pair], readers: dict[str, Callable[[Node], Any]], values: dict[str, Any], failed: set[str]

@@ -52,6 +52,7 @@ def json_schema() -> dict[str, Any]:
                     "joint_buffer": _quantity((Dimension.ANGULAR_VELOCITY,)),
                     "blend": {"type": "boolean"},
                 })),
+                "ghc": _nullable(_ghc()),
             }),
             "limits": _object("limits", {
                 "position": {"anyOf": [
@@ -67,6 +68,32 @@ def json_schema() -> dict[str, Any]:
             "scene": _nullable(_scene()),
         }),
     }
+
+
+def _ghc() -> dict[str, Any]:
+    name = {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"}
+    names = {"anyOf": [name, {"type": "array", "items": name}, {"type": "null"}]}
+    relation = {"anyOf": [
+        {"type": "string", "pattern": r"^\s*[A-Za-z_][A-Za-z0-9_]*(\s*>\s*[A-Za-z_][A-Za-z0-9_]*)+\s*$"},
+        {"type": "string", "pattern": r"^\s*[A-Za-z_][A-Za-z0-9_]*(\s*=\s*[A-Za-z_][A-Za-z0-9_]*)+\s*$"},
+        {"type": "object", "minProperties": 1, "maxProperties": 1,
+         "patternProperties": {r"^\s*[A-Za-z_][A-Za-z0-9_]*\s*>\s*[A-Za-z_][A-Za-z0-9_]*\s*$": {"type": "number", "minimum": 0, "maximum": 1}},
+         "additionalProperties": False},
+    ]}
+    relations = {"anyOf": [relation, {"type": "array", "items": relation}, {"type": "null"}]}
+    time = _quantity((Dimension.TIME,))
+    return _object("ghc", {
+        "tolerance": {"type": "number", "exclusiveMinimum": 0},
+        "priorities": relations,
+        "absent": names,
+        "schedule": _nullable({"type": "array", "items": _object("ghc_stage", {
+            "at": time,
+            "duration": time,
+            "priorities": relations,
+            "insert": names,
+            "remove": names,
+        })}),
+    })
 
 
 def _object(section: str, properties: dict[str, dict[str, Any]]) -> dict[str, Any]:

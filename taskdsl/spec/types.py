@@ -132,6 +132,93 @@ class ReversePrioritySpec(_Located):
 
 
 @dataclass(frozen=True)
+class PriorityRelation(_Located):
+    """One statement about the priority matrix of ``strategy: ghc`` (Liu, Tan & Padois, eq. 7).
+
+    alpha_ij in [0, 1] says how much task i is projected into the null space of task j (1:
+    j strictly above i; 0: j does not constrain i). A relation sets alpha for pairs of tasks:
+
+    * ``kind="strict"``, YAML ``"a > b > c"``: every task strictly above those after it
+      (alpha_{lower, higher} = 1, alpha_{higher, lower} = 0);
+    * ``kind="soft"``, YAML ``{"a > b": 0.7}``: alpha_ba = 0.7 and alpha_ab = 0.3, the
+      complementary pair that eq. (20) moves between the strict orders;
+    * ``kind="equal"``, YAML ``"a = b"``: alpha = 0 both ways (weighted against each other,
+      like tasks of one priority level).
+
+    Attributes:
+        tasks: task names, highest first.
+        kind: ``"strict"``, ``"soft"`` or ``"equal"``.
+        alpha: alpha_ba of a soft pair (ignored otherwise).
+    """
+
+    tasks: tuple[str, ...]
+    kind: Literal["strict", "soft", "equal"] = "strict"
+    alpha: float = 1.0
+    loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "tasks", tuple(self.tasks))
+        _floats(self, "alpha")
+
+
+@dataclass(frozen=True)
+class PriorityStage(_Located):
+    """One scheduled change of the ghc priority matrix: from ``at`` to ``at + duration`` (s)
+    every alpha_ij moves from its value before to its value after along eq. (20),
+    alpha(t) = alpha_before + (alpha_after - alpha_before) (1 - cos(pi (t - at) / duration)) / 2.
+
+    Attributes:
+        at: start t1 of the transition, s.
+        duration: t2 - t1 >= 0, s (0: a step).
+        priorities: relations that hold after the transition (others keep their values).
+        insert: tasks brought in (alpha_ii 1 -> 0).
+        remove: tasks taken out (alpha_ii 0 -> 1, and alpha_ji -> 0: nothing stays below them).
+    """
+
+    at: float
+    duration: float = 1.0
+    priorities: tuple[PriorityRelation, ...] = ()
+    insert: tuple[str, ...] = ()
+    remove: tuple[str, ...] = ()
+    loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("priorities", "insert", "remove"):
+            object.__setattr__(self, key, tuple(getattr(self, key)))
+        _floats(self, "at", "duration")
+
+
+@dataclass(frozen=True)
+class GhcSpec(_Located):
+    """Settings of ``strategy: ghc`` (Liu, Tan & Padois); only that strategy reads them.
+
+    The priority matrix starts from the tasks' ``priority`` numbers (a smaller number is
+    strictly higher; equal numbers are weighted, alpha = 0), then ``priorities`` and
+    ``absent`` change it; ``schedule`` changes it over time.
+
+    Attributes:
+        tolerance: epsilon > 0 of the Gram-Schmidt basis (Algorithm 2, line 11).
+        priorities: relations of the initial priority matrix.
+        absent: tasks that start removed (alpha_ii = 1), to be inserted by the schedule.
+        schedule: the priority changes, in time order, not overlapping.
+    """
+
+    tolerance: float = 1e-6
+    priorities: tuple[PriorityRelation, ...] = ()
+    absent: tuple[str, ...] = ()
+    schedule: tuple[PriorityStage, ...] = ()
+    loc: Location | None = field(default=None, compare=False)
+    field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for key in ("priorities", "absent", "schedule"):
+            object.__setattr__(self, key, tuple(getattr(self, key)))
+        _floats(self, "tolerance")
+
+
+@dataclass(frozen=True)
 class ControllerSpec(_Located):
     rate: float = 500.0  # Hz; control period T = 1 / rate
     stiffness: Vector = (200.0,)  # K, Nm/rad (diagonal)
@@ -139,6 +226,7 @@ class ControllerSpec(_Located):
     strategy: str = "cascade"
     solver: str = "daqp"
     reverse_priority: ReversePrioritySpec | None = None  # None: the defaults of ReversePrioritySpec
+    ghc: GhcSpec | None = None  # None: the defaults of GhcSpec (the tasks' priority numbers, no schedule)
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 

@@ -69,17 +69,22 @@ def test_pressing_gives_the_commanded_force(robot, force):
     )
     f = np.array([force, 0, 0, 0, 0, 0])
     q_v = q0 + jac.T @ f / K
-    arm = _arm(_wall_in_front(robot, q0), robot)
+    # With friction (a table-like 0.5) the wall holds the tool tangentially as well; on a
+    # frictionless wall the soft contact's sub-millimetre give lets the arm relax by about
+    # 2 % of f (the estimate below still matches the measurement then).
+    arm = _arm(_wall_in_front(robot, q0, friction=0.5), robot)
     arm.reset(q0)
     for _ in range(int(1.0 / PERIOD)):
         tau, _ = arm.torque(q_v)
         arm.advance(tau)
     measured = arm.contact_wrench()
+    # The tool's force/torque sensors and the sum over its contacts agree.
+    assert measured == pytest.approx(arm.contact_wrench_from_contacts(), abs=1e-9)
     assert measured[0] == pytest.approx(force, rel=0.02)
     assert np.abs(measured[1:3]).max() < 0.02 * force
     # The static estimate of the controller's wrench task agrees at the measured q.
     estimate = static_wrench_estimate(robot, "tool", arm.q[None], (K * (q_v - arm.q))[None])[0]
-    assert estimate[:3] == pytest.approx(measured[:3], abs=0.02 * force)
+    assert estimate[:3] == pytest.approx(measured[:3], abs=0.005 * force)
 
 
 def test_disturbance_acts_in_its_window(robot):

@@ -73,7 +73,8 @@ def test_obstacles_and_collision_groups(robot):
     assert np.allclose(d.geom_xmat[slope].reshape(3, 3)[:, 2], np.array([0, 1, 1]) / np.sqrt(2))
     assert np.allclose(m.geom_size[scene.tool_geom], [0.01, 0.02, 0.03])
     # Massless tool: Pinocchio's model (the controller's) has no tool mass either.
-    assert m.body_mass[scene.tool_body] == pytest.approx(robot.model.inertias[7].mass)
+    assert m.body_mass[scene.tool_body] == 0.0
+    assert m.body_mass[m.body_parentid[scene.tool_body]] == pytest.approx(robot.model.inertias[7].mass)
     # The robot touches the environment, never itself.
     robot_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] > 0 and (m.geom_contype[g] or m.geom_conaffinity[g])]
     for a in robot_geoms:
