@@ -25,6 +25,9 @@ Mapping of a spec, highest priority first:
 A range row is soft for every stage above it and hard for every stage below it: "hard or
 soft by its place in the stack". Within one priority level the constraints are placed above
 the level's equality rows (the paper puts unilateral constraints high in the stack).
+An active constraint row enters J_RA of the stages above it; a partly active one is blended
+in proportion to its activation h (``blend: true``) or enters fully once h > 0 (the paper).
+See docs/reverse_priority.md.
 """
 
 from __future__ import annotations

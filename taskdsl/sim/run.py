@@ -423,24 +423,34 @@ def simulate(
     bar = Progress(total, enabled=progress)
     if recorder is not None:
         recorder.capture(arm.data, 0.0)
+    # The log rows double as the loop's state (no per-step allocations): q_v[k] is
+    # what the controller sees at step k, q_v[k + 1] = q_v[k] + T qdot_v[k].
+    t_log, q_log, qdot_log, qv_log = a["t"], a["q"], a["qdot"], a["q_v"]
+    tool_log, tau_log, tau_static_log = a["tool_position"], a["tau"], a["tau_impedance"]
+    # The tool's sensor readings (site frame) and the site's orientation are stored raw
+    # and turned into world-axes wrenches after the run, in one vectorized step.
+    has_tool = scene.tool_site >= 0
+    if has_tool:
+        adr = scene.tool_sensor_adr
+        tool_now = arm.data.site_xpos[scene.tool_site]
+        rotation_now = arm.data.site_xmat[scene.tool_site]
+        sensors_now = arm.data.sensordata[adr : adr + 6]
+    sensor_log = np.zeros((steps, 6))
+    rotation_log = np.zeros((steps, 9))
+    q_v_next = q0.copy()
+    report_every = max(1, int(rate / 20))  # the bar redraws at most every 0.05 simulated s
     error: SimulationError | None = None
     start = time.perf_counter()
     try:
-        # The log rows double as the loop's state (no per-step allocations): q_v[k] is
-        # what the controller sees at step k, q_v[k + 1] = q_v[k] + T qdot_v[k].
-        t_log, q_log, qdot_log, qv_log = a["t"], a["q"], a["qdot"], a["q_v"]
-        tool_log, wrench_log, tau_log, tau_static_log = a["tool_position"], a["wrench_measured"], a["tau"], a["tau_impedance"]
-        tool_now = arm.data.site_xpos[scene.tool_site] if scene.tool_site >= 0 else None
-        q_v_next = q0.copy()
-        report_every = max(1, int(rate / 20))  # the bar redraws at most every 0.05 simulated s
         for k in range(steps):
             t = k * period
             t_log[k] = t
             arm.read_state(q_log[k], qdot_log[k])
             qv_log[k] = q_v_next
-            if tool_now is not None:
+            if has_tool:
                 tool_log[k] = tool_now
-            wrench_log[k] = arm.contact_wrench()
+                sensor_log[k] = sensors_now
+                rotation_log[k] = rotation_now
             result = controller.step(q_log[k], qv_log[k])
             buf.record_controller(k, result)
             buf.rows = k + 1
@@ -473,6 +483,10 @@ def simulate(
             live.close()
 
     rows = buf.rows
+    if scene.tool_site >= 0:
+        rotations = rotation_log[:rows].reshape(rows, 3, 3)
+        a["wrench_measured"][:rows, :3] = np.einsum("kij,kj->ki", rotations, sensor_log[:rows, :3])
+        a["wrench_measured"][:rows, 3:] = np.einsum("kij,kj->ki", rotations, sensor_log[:rows, 3:])
     log = buf.finish(rows, completed=error is None, error=str(error) if error else None)
     # The estimate at the controller's inputs (q_v[k], q[k]), i.e. the value its wrench
     # task sees, computed after the run to keep Pinocchio out of the loop.

@@ -8,9 +8,9 @@ the spec's ``scene:`` section describes and what a URDF cannot say:
 
 - armature per joint (:attr:`Robot.armature`, the same values as in Pinocchio);
 - one motor actuator per joint (gear 1, ``ctrlrange`` = the robot's torque limit);
-- the tool geometry, fixed to the body of the tool frame;
-- static obstacles (boxes, planes);
-- a site at the tool frame, where the tool position and the contact wrench are measured;
+- a massless body welded at the tool frame, carrying the tool geometry, a site (where the
+  tool position is read) and force/torque sensors (the tool's contact wrench);
+- static obstacles (boxes, planes; ``friction: 0`` makes a frictionless contact);
 - the physics options: ``implicitfast`` integrator and the scene's timestep.
 
 Collision groups: robot geoms (links and tool) have ``contype=1, conaffinity=0`` and the

@@ -200,7 +200,7 @@ def ghc_task_diagnostics(settings: GhcSpec, tasks: Iterable[TaskSpec]) -> list[D
                 out.error(relation.loc, f"{what}: a task cannot be related to itself ({' > '.join(relation.tasks)})")
             for name in relation.tasks:
                 if known(name, relation.loc) and name not in present:
-                    out.error(relation.loc, f"{what}: task '{name}' is removed at this point; insert it first (or in the same schedule entry)")
+                    out.error(relation.loc, f"{what}: task '{name}' is absent or removed at this point; insert it first (or in the same schedule entry)")
 
     for name in settings.absent:
         if known(name, settings.where("absent")):

@@ -1,0 +1,180 @@
+"""The ``ghc`` strategy: Generalized Hierarchical Control (Liu, Tan & Padois, 2014), velocity level.
+
+Every task i gets its own joint-velocity variable :math:`x_i \\in \\mathbb{R}^n`; the command
+is the sum of the variables projected by the generalized projectors :math:`P_i(\\alpha_i)`
+(eq. 18), and ONE QP is solved per step (eq. 19, with the velocity-level task objective
+the paper's conclusion describes):
+
+.. math::
+
+    \\min_{x_1..x_{n_t}, s} \\sum_i \\sum_{r \\in i} w_r s_r^2 + \\rho \\sum_i |x_i|^2
+    \\quad\\text{s.t.}\\quad \\dot\\sigma_{m,r} \\le A_r x_i - s_r \\le \\dot\\sigma_{M,r}
+    \\;(r \\in i),\\qquad \\dot q_m \\le \\sum_i P_i(\\alpha_i) x_i \\le \\dot q_M,
+
+so an equality row contributes :math:`|A_r x_i - \\dot\\sigma_r|^2` (the paper's
+:math:`\\|f_i\\|^2`) and a range row its squared distance to the range; the joint safety
+bounds act on the command :math:`\\dot q_v = \\sum_i P_i x_i` as hard constraints (19c).
+
+The generalized projector (eq. 16, Algorithms 1-2): sort the rows of the stacked Jacobian
+by :math:`\\alpha_{ij}` (the value of the row's task j), descending; build an orthonormal
+basis :math:`B_i` of them by Gram-Schmidt, skipping rows whose remainder is shorter than
+the tolerance :math:`\\epsilon`; then
+
+.. math::  P_i = I_n - B_i^T \\,\\mathrm{diag}(\\alpha^s_{i,r})\\, B_i .
+
+:math:`\\alpha_{ij} = 1`: task j strictly above task i (i acts only in j's null space);
+:math:`0 < \\alpha_{ij} < 1`: soft; :math:`\\alpha_{ij} = 0`: j does not constrain i;
+:math:`\\alpha_{ii} = 1` removes task i, :math:`\\alpha_{ii} = 0` keeps it.
+
+Priority matrices come from the spec: the tasks' ``priority`` numbers give the strict
+order (equal numbers: weighted, alpha = 0), ``controller.ghc.priorities`` / ``absent``
+refine it, and ``controller.ghc.schedule`` lists timed changes, each a transition along
+eq. (20) from the matrix before to the matrix after:
+
+.. math::  \\alpha(t) = \\alpha^- + (\\alpha^+ - \\alpha^-)\\,\\tfrac12\\big(1 - \\cos(\\pi\\,\\tfrac{t - t_1}{t_2 - t_1})\\big).
+
+All of it is runtime parameters of the compiled controller (:func:`add_parameters`):
+
+* ``ghc.alpha`` (n_t x n_t S): the priority matrix of each of the S stages side by side
+  (stage k's alpha_ij in column k n_t + j); stage 0 holds from the start;
+* ``ghc.start`` / ``ghc.duration`` (S): each stage's transition t1 and t2 - t1 (s);
+* ``ghc.tolerance``: epsilon of Algorithm 2;
+* ``ghc.time``: the schedule time (s) if >= 0; if < 0 (default) the controller's clock,
+  k T at the k-th step since the run started;
+* ``ghc.run``: a run counter that ``initial_parameters`` increments; the clock restarts
+  when a step sees a new value (so ``Controller.reset`` restarts the schedule).
+
+The row order of the task index (and of every matrix here) is the hierarchy's: tasks
+sorted by priority number, spec order within a number.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from taskdsl.errors import SpecError
+from taskdsl.levels.strategy import Strategy, register
+from taskdsl.spec.check import ghc_task_diagnostics
+from taskdsl.spec.types import GhcSpec, PriorityRelation, Spec
+from taskdsl.tasks import ParameterTable
+
+
+def settings_of(spec: Spec) -> GhcSpec:
+    """The spec's ``controller.ghc`` (its defaults when absent)."""
+    return spec.controller.ghc if spec.controller.ghc is not None else GhcSpec()
+
+
+def task_order(spec: Spec) -> tuple[str, ...]:
+    """Task names in the hierarchy's row order (by priority number, stable)."""
+    return tuple(task.name for task in sorted(spec.tasks, key=lambda task: task.priority))
+
+
+def _apply(alpha: np.ndarray, index: dict[str, int], relation: PriorityRelation) -> None:
+    """Writes one relation into alpha (alpha[i, j]: how much i is projected below j)."""
+    names = relation.tasks
+    if relation.kind == "soft":
+        a, b = index[names[0]], index[names[1]]
+        alpha[b, a], alpha[a, b] = relation.alpha, 1.0 - relation.alpha
+        return
+    for k, higher in enumerate(names):
+        for lower in names[k + 1:]:
+            h, low = index[higher], index[lower]
+            if relation.kind == "equal":
+                alpha[h, low] = alpha[low, h] = 0.0
+            else:
+                alpha[low, h], alpha[h, low] = 1.0, 0.0
+
+
+def _remove(alpha: np.ndarray, i: int) -> None:
+    alpha[i, i] = 1.0  # projected into its own null space: no effect on the command
+    others = np.arange(alpha.shape[0]) != i
+    alpha[others, i] = 0.0  # and nothing is kept below a task that is gone
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The priority matrices of a spec and their transition times.
+
+    Attributes:
+        tasks: task names in row order.
+        alphas: (S, n_t, n_t), the matrix after each stage (stage 0: from the start).
+        start: (S,), t1 of each stage's transition (stage 0: 0).
+        duration: (S,), t2 - t1 (stage 0: 0).
+    """
+
+    tasks: tuple[str, ...]
+    alphas: np.ndarray
+    start: np.ndarray
+    duration: np.ndarray
+
+    def alpha(self, t: float) -> np.ndarray:
+        """The priority matrix at time t (s), eq. (20) during a transition."""
+        return alpha_at(self.alphas, self.start, self.duration, t)
+
+
+def alpha_at(alphas: np.ndarray, start: np.ndarray, duration: np.ndarray, t: float) -> np.ndarray:
+    """alpha(t) from stage matrices (S, n_t, n_t); the same arithmetic as the generated C."""
+    last = 0
+    for k in range(1, len(alphas)):
+        if t >= start[k]:
+            last = k
+    if last == 0:
+        return np.clip(alphas[0], 0.0, 1.0)
+    u = 1.0 if duration[last] <= 0 else min(max((t - start[last]) / duration[last], 0.0), 1.0)
+    blend = 0.5 - 0.5 * np.cos(np.pi * u)
+    return np.clip(alphas[last - 1] + blend * (alphas[last] - alphas[last - 1]), 0.0, 1.0)
+
+
+def schedule_of(spec: Spec) -> Schedule:
+    """The priority matrix of every stage of the spec's schedule."""
+    names = task_order(spec)
+    index = {name: i for i, name in enumerate(names)}
+    priority = {task.name: task.priority for task in spec.tasks}
+    nt = len(names)
+    alpha = np.zeros((nt, nt))
+    for i, a in enumerate(names):
+        for j, b in enumerate(names):
+            alpha[i, j] = 1.0 if priority[b] < priority[a] else 0.0
+    settings = settings_of(spec)
+    for relation in settings.priorities:
+        _apply(alpha, index, relation)
+    for name in settings.absent:
+        _remove(alpha, index[name])
+    alphas, start, duration = [alpha.copy()], [0.0], [0.0]
+    for stage in settings.schedule:
+        for name in stage.remove:
+            _remove(alpha, index[name])
+        for name in stage.insert:
+            alpha[index[name], index[name]] = 0.0
+        for relation in stage.priorities:
+            _apply(alpha, index, relation)
+        alphas.append(alpha.copy())
+        start.append(stage.at)
+        duration.append(stage.duration)
+    return Schedule(names, np.array(alphas), np.array(start), np.array(duration))
+
+
+def check(spec: Spec) -> None:
+    """GHC expresses every task type; the ghc settings must name the spec's tasks."""
+    if spec.controller.ghc is not None:
+        diagnostics = ghc_task_diagnostics(spec.controller.ghc, spec.tasks)
+        if diagnostics:
+            raise SpecError(diagnostics)
+
+
+def add_parameters(spec: Spec, parameters: ParameterTable) -> None:
+    """The schedule, tolerance, time and run counter as runtime parameters (see the module doc)."""
+    schedule = schedule_of(spec)
+    stages, nt = schedule.alphas.shape[0], schedule.alphas.shape[1]
+    side_by_side = np.concatenate(list(schedule.alphas), axis=1)  # (nt, nt * S)
+    parameters.add("ghc.alpha", side_by_side, shape=(nt, nt * stages))
+    parameters.add("ghc.start", schedule.start, shape=(stages, 1))
+    parameters.add("ghc.duration", schedule.duration, shape=(stages, 1))
+    parameters.add("ghc.tolerance", settings_of(spec).tolerance)
+    parameters.add("ghc.time", -1.0)
+    parameters.add("ghc.run", 0.0)
+
+
+GHC = register(Strategy("ghc", "ghc.c.j2", check, add_parameters))
