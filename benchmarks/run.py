@@ -76,8 +76,9 @@ def main(argv: list[str] | None = None) -> int:
     write_result("summary", summary)
     history_path = RESULTS / "history.json"
     history = json.loads(history_path.read_text()) if history_path.exists() else []
-    history.append(summary)
-    write_result("history", history)
+    if not args.only:  # partial runs refresh the summary but are no run of their own
+        history.append(summary)
+        write_result("history", history)
     render(summary, history)
     print(summary["text"], flush=True)
     return 1 if failed else 0

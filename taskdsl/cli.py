@@ -1,4 +1,4 @@
-"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim.
+"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare.
 
 User errors (:class:`~taskdsl.errors.TaskdslError`) are printed as located messages and
 exit with status 2; nothing else is printed for them (no traceback).
@@ -46,6 +46,16 @@ def _cmd_compile(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from taskdsl.sim.compare import compare, parse_strategies, write_comparison
+
+    comparison = compare(args.spec, parse_strategies(args.strategies), duration=args.duration, out_dir=args.out, progress=not args.no_progress)
+    written = write_comparison(comparison)
+    print(comparison.to_markdown())
+    print("\nwrote " + ", ".join(str(p) for p in written))
+    return 0 if comparison.all_ran else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="taskdsl", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -69,6 +79,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=SOLVERS, default=None, help="embedded QP solver (default: the spec's)")
     p.add_argument("--force", action="store_true", help="rebuild even if the spec is unchanged")
     p.set_defaults(func=_cmd_compile)
+
+    p = sub.add_parser("compare", help="simulate a spec under several strategies; write compare.png, compare.md, compare.json")
+    p.add_argument("spec")
+    p.add_argument("--strategies", metavar="A,B", help="comma-separated strategies (default: every registered one)")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the scene's duration)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: build/compare/<spec name>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=_cmd_compare)
 
     try:
         from taskdsl.sim.cli import add_sim_parser

@@ -137,7 +137,7 @@ def _plot(s: dict) -> None:
     ax.bar([i - 0.2 for i in x], [b[1] for b in bars], 0.4, label="median")
     ax.bar([i + 0.2 for i in x], [b[2] for b in bars], 0.4, label="p99")
     ax.set_yscale("log")
-    ax.set_xticks(list(x), [b[0] for b in bars], fontsize=8)
+    ax.set_xticks(list(x), [b[0].replace("\n", " ") for b in bars], fontsize=7, rotation=25, ha="right")
     ax.set_ylabel("time per call (us, log)")
     ax.axhline(10, color="k", ls="--", lw=0.8)
     ax.text(len(bars) - 0.5, 11, "10 us goal", ha="right", fontsize=8)

@@ -44,9 +44,6 @@ def _bounded(ax, t, value, lower, upper, labels, title, unit):
         ax.legend(fontsize=7, ncol=min(7, value.shape[1]), loc="upper right")
 
 
-_TASK_ROW_LABELS = {3: ("x", "y", "z"), 6: WRENCH_ROWS}
-
-
 def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
     """Write ``tasks.png``, ``joints.png`` and ``wrench.png`` into ``out_dir``.
 
@@ -64,9 +61,9 @@ def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
         fig, axes = _figure(len(names))
         for ax, name in zip(axes, names):
             value, lower, upper = log.task(name)
-            labels = [str(i) for i in range(value.shape[1])]
-            if value.shape[1] == len(joints):
-                labels = joints
+            labels = list(log.meta.get("task_rows", {}).get(name, ()))
+            if len(labels) != value.shape[1]:
+                labels = joints if value.shape[1] == len(joints) else [str(i) for i in range(value.shape[1])]
             _bounded(ax, t, value, lower, upper, labels, f"task {name} (dotted: bounds)", "")
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(f"{log.meta.get('spec', '')}: tasks", fontsize=11)

@@ -99,6 +99,8 @@ def limit_rows(log: SimLog) -> list[LimitRow]:
         if len(value) == 0:
             return LimitRow(name, unit, shown, 0.0, 0.0, "-")
         ex = excess(value, np.broadcast_to(limit_lo, value.shape), np.broadcast_to(limit_hi, value.shape))
+        # Rounding of the limits' own arithmetic (1e-15 of their size) is no violation.
+        ex[ex <= 1e-9 * (1.0 + np.abs(np.nan_to_num(np.asarray(shown, dtype=float), posinf=0.0)))] = 0.0
         worst = np.unravel_index(int(np.argmax(ex)), ex.shape)
         return LimitRow(name, unit, shown, float(np.max(np.abs(value))), float(ex.max()), joints[worst[1]] if ex.max() > 0 else "-")
 
