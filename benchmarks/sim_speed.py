@@ -65,10 +65,23 @@ def main(argv: list[str] | None = None) -> int:
     runs = []
     log = None
     for _ in range(max(1, args.repeats)):
+        cpu_start = time.process_time()
         result = simulate(spec, controller, robot, duration=args.duration, progress=False)
-        runs.append({"sim_time_s": result.sim_time, "wall_time_s": result.wall_time, "realtime_factor": result.realtime_factor})
+        cpu = time.process_time() - cpu_start
+        runs.append(
+            {
+                "sim_time_s": result.sim_time,
+                "wall_time_s": result.wall_time,
+                "realtime_factor": result.realtime_factor,
+                # CPU seconds of this process (including the log's post-processing): on a
+                # shared machine the wall clock also counts time spent waiting for a core.
+                "cpu_time_s": cpu,
+                "cpu_realtime_factor": result.sim_time / cpu if cpu > 0 else None,
+            }
+        )
         log = result.log
     best = max(r["realtime_factor"] for r in runs)
+    best_cpu = max(r["cpu_realtime_factor"] or 0.0 for r in runs)
     steps = len(log)
     step_s = min(r["wall_time_s"] for r in runs) / steps
 
@@ -88,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         "spec": str(SPEC.relative_to(ROOT)),
         "goal_realtime_factor": GOAL,
         "realtime_factor": best,
+        "cpu_realtime_factor": best_cpu,
         "meets_goal": best >= GOAL,
         "runs": runs,
         "control_steps": steps,
@@ -114,12 +128,18 @@ def main(argv: list[str] | None = None) -> int:
     per = record["per_step_us"]
     print(f"Table II simulation ({runs[0]['sim_time_s']:.1f} s simulated, {steps} control steps)")
     for i, r in enumerate(runs, 1):
-        print(f"  run {i}: {r['wall_time_s']:.3f} s wall, {r['realtime_factor']:.1f}x real time")
+        print(
+            f"  run {i}: {r['wall_time_s']:.3f} s wall, {r['realtime_factor']:.1f}x real time "
+            f"({r['cpu_time_s']:.3f} s CPU: {r['cpu_realtime_factor']:.1f}x)"
+        )
     print(
         f"best: {best:.1f}x real time (goal >= {GOAL:g}x: {'met' if best >= GOAL else 'NOT met'}); per control step "
         f"{per['total']:.0f} us = controller step {per['controller_step_call']:.0f} us + physics "
         f"{per['physics']:.0f} us + runner {per['runner_rest']:.0f} us"
     )
+    load = record["machine"]["load_average_1min"]
+    if load is not None and load > 1.5:
+        print(f"note: load average {load:.1f} on {os.cpu_count()} CPUs; the wall-clock figure is pessimistic")
     print(f"wrote {args.out}")
     return 0
 

@@ -23,7 +23,8 @@ Measures, per strategy (all computed from the simulation log):
   ``qdot_v`` over T^2, the arm at rest before t = 0;
 * the **median compiled step time**: the generated ``<prefix>_step`` called through its raw
   ctypes handle (``Controller._step``, no Python-side copies) once per logged state, in the
-  logged order after a ``reset``; the time includes the ctypes call overhead (< 1 us).
+  logged order after a ``reset``; the smallest median of three replays (a shared machine
+  slows single calls); the time includes the ctypes call overhead (< 1 us).
 
 Output (in ``DIR``, default ``build/compare/<spec name>``): ``compare.png``, ``compare.md``,
 ``compare.json``, and per strategy ``<strategy>/controller`` (the build) and
@@ -182,7 +183,7 @@ class Comparison:
                     "inside_fraction": f"fraction of control steps with every row within {ENTER_ABS_TOL:g} + {ENTER_REL_TOL:g} max|bound| of [min, max]",
                     "violations": "largest violation of each hard joint limit over the run (0: kept): " + ", ".join(f"{k} [{u}]" for k, u in _LIMIT_UNITS.items()),
                     "jerk": "sum over joints of the integral of |d^3 q_v/dt^3| = |d^2 qdot_v/dt^2| dt (rad/s^2), from the logged qdot_v, at rest before t = 0",
-                    "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step over the logged states (microseconds)",
+                    "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step over the logged states, smallest of 3 replays (microseconds)",
                 },
                 "strategies": [
                     {
@@ -237,7 +238,7 @@ class Comparison:
             "- joint jerk: sum over joints of the integral of |d^3 q_v / dt^3| = |d^2 qdot_v / dt^2| over the run "
             "(second backward difference of the logged qdot_v, at rest before t = 0), as in Liu, Tan & Padois, Figs. 11/14.",
             "- median step: median time of one raw ctypes call of the generated `<prefix>_step` (`Controller._step`), "
-            "replayed over the logged states after a reset; includes the ctypes call overhead.",
+            "replayed over the logged states after a reset (smallest median of 3 replays); includes the ctypes call overhead.",
         ]
         return "\n".join(lines)
 
@@ -349,39 +350,45 @@ def cumulative_jerk(log: SimLog) -> np.ndarray:
     return np.cumsum(np.sum(np.abs(joint_jerk(log)), axis=1)) / float(log.meta["rate"])
 
 
-def median_step_time(controller, log: SimLog) -> float:
+def median_step_time(controller, log: SimLog, repeats: int = 3) -> float:
     """Median time of the generated ``<prefix>_step``, microseconds, over the logged states.
 
     The controller is reset at the log's first ``q`` (for a scheduled strategy this restarts
     its clock) and the raw ctypes function is called with each logged ``(q, q_v)`` and the
-    previous logged ``qdot_v``, in the logged order, with the controller's parameters.
+    previous logged ``qdot_v``, in the logged order, with the controller's parameters. The
+    replay runs ``repeats`` times and the smallest median is returned, which keeps other
+    processes on a shared machine from inflating the figure.
 
     Args:
         controller: the :class:`taskdsl.runtime.Controller` the log was recorded with.
         log: the log (its ``q``, ``q_v``, ``qdot_v``).
+        repeats: number of replays (at least 1).
     """
     rows = len(log)
     if rows == 0:
         return math.nan
     q, q_v, qdot_v = log["q"], log["q_v"], log["qdot_v"]
-    controller.reset(q[0].copy())
     # The fixed input buffers whose addresses Controller.step passes (see Controller.step).
     q_in, q_v_in, qdot_in, p_in = controller._q, controller._q_v, controller._qdot, controller._p
-    p_in[:] = controller.params
     step, workspace, out = controller._step, controller._workspace, controller._out_address
     a_q, a_qv, a_qdot, a_p = controller._addresses
     clock = time.perf_counter_ns
     times = np.empty(rows)
-    qdot_in[:] = 0.0
-    for k in range(rows):
-        q_in[:] = q[k]
-        q_v_in[:] = q_v[k]
-        if k:
-            qdot_in[:] = qdot_v[k - 1]
-        start = clock()
-        step(workspace, a_q, a_qv, a_qdot, a_p, out)
-        times[k] = clock() - start
-    return float(np.median(times)) / 1000.0
+    medians = []
+    for _ in range(max(1, int(repeats))):
+        controller.reset(q[0].copy())
+        p_in[:] = controller.params
+        qdot_in[:] = 0.0
+        for k in range(rows):
+            q_in[:] = q[k]
+            q_v_in[:] = q_v[k]
+            if k:
+                qdot_in[:] = qdot_v[k - 1]
+            start = clock()
+            step(workspace, a_q, a_qv, a_qdot, a_p, out)
+            times[k] = clock() - start
+        medians.append(float(np.median(times)))
+    return min(medians) / 1000.0
 
 
 def _task_unit(task: dict[str, Any]) -> str:
@@ -542,15 +549,19 @@ def plot_comparison(comparison: Comparison, path: str | os.PathLike) -> Path:
         ax.set_title(f"task {name}: distance to [min, max]", fontsize=10, loc="left")
         ax.set_ylabel(units.get(name, ""))
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+        if ran:
+            ax.legend(fontsize=7, loc="upper right")
     jerk_ax = left[len(names)]
     for s in ran:
         log = comparison.logs[s.strategy]
         jerk_ax.plot(log.t, cumulative_jerk(log), color=colors[s.strategy], lw=1.2, label=s.strategy)
     jerk_ax.set_title("integrated joint jerk: sum_i of the integral of |d^3 q_v,i/dt^3|", fontsize=10, loc="left")
-    jerk_ax.set_ylabel("rad/s^2")
+    jerk_ax.set_ylabel("rad/s^2 (log)")
+    if ran:
+        jerk_ax.set_yscale("log")
     jerk_ax.grid(True, alpha=0.3)
-    jerk_ax.legend(fontsize=7, loc="upper left")
+    if ran:
+        jerk_ax.legend(fontsize=7, loc="upper left")
     for ax in left[len(names) + 1:]:
         ax.set_axis_off()
     for ax, s in zip(right, ran):
@@ -568,8 +579,10 @@ def plot_comparison(comparison: Comparison, path: str | os.PathLike) -> Path:
         ax.legend(fontsize=6, ncol=len(joints), loc="upper right")
     for ax in right[len(ran):]:
         ax.set_axis_off()
-    for column in axes.T:
-        column[-1].set_xlabel("t [s]")
+    # The last panel in use of each column carries the time axis (sharex hides the others').
+    for column, used in ((left, len(names) + 1), (right, max(len(ran), 1))):
+        column[used - 1].set_xlabel("t [s]")
+        column[used - 1].tick_params(labelbottom=True)
     skipped = [f"{s.strategy} ({s.status.value})" for s in comparison.scores if s.strategy not in comparison.logs]
     title = f"{comparison.spec}: strategies compared"
     if skipped:

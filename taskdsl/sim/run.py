@@ -166,6 +166,7 @@ class ImpedanceArm:
         self._active: tuple[int, ...] = ()
         self._f6 = np.zeros(6)
         self._warnings = np.zeros(len(_FATAL_WARNINGS), dtype=int)
+        self._time0, self._steps = 0.0, 0
         self._qpos, self._qvel, self._bias = self.data.qpos, self.data.qvel, self.data.qfrc_bias
 
     # --- state --------------------------------------------------------------------------
@@ -177,7 +178,8 @@ class ImpedanceArm:
         mujoco.mj_forward(self.model, self.data)
         self._active = ()
         self._warnings = self.data.warning.number[self._warning_ids].copy()
-        self._warning_counts = self._warnings.tolist()
+        self._time0 = float(self.data.time)
+        self._steps = 0
 
     def read_state(self, q_out: np.ndarray, qdot_out: np.ndarray) -> None:
         """Copy the measured joint positions and velocities into ``q_out`` / ``qdot_out``."""
@@ -223,6 +225,8 @@ class ImpedanceArm:
 
     def apply_disturbances(self, t: float) -> None:
         """Set ``xfrc_applied`` from the disturbances active at time ``t``."""
+        if not self._disturbances:
+            return
         active = tuple(i for i, (_, _, _, start, end) in enumerate(self._disturbances) if start <= t < end)
         if active == self._active:
             return
@@ -247,15 +251,19 @@ class ImpedanceArm:
 
     def _check(self) -> None:
         d = self.data
-        # A list comparison is the cheapest test that the counters did not move.
-        counts = d.warning.number.take(self._warning_ids).tolist()
-        if counts != self._warning_counts:
-            fatal = np.asarray(counts) > self._warnings
-            if fatal.any():
-                w = _FATAL_WARNINGS[int(np.argmax(fatal))]
+        self._steps += 1
+        # MuJoCo resets a state with bad accelerations, positions or velocities (warning
+        # BADQACC/BADQPOS/BADQVEL, time back to 0): a time that did not advance gives it
+        # away at once; the warning counters are read when it does, and every 25 steps.
+        expected = self._time0 + self._steps * self.substeps * self.model.opt.timestep
+        if d.time < expected - 1e-9 or self._steps % 25 == 0:
+            counts = d.warning.number.take(self._warning_ids)
+            fatal = counts > self._warnings
+            if fatal.any() or d.time < expected - 1e-9:
+                w = _FATAL_WARNINGS[int(np.argmax(fatal))] if fatal.any() else mujoco.mjtWarning.mjWARN_BADQACC
                 raise SimulationError(
-                    f"the simulation went unstable at t = {d.time:.3f} s: MuJoCo reported "
-                    f"{mujoco.mjtWarning(w).name} (and resets such a state)"
+                    f"the simulation went unstable at t = {expected:.3f} s: MuJoCo reported "
+                    f"{mujoco.mjtWarning(w).name} (and reset the state)"
                 )
         # A dot product propagates NaN, so one comparison catches non-finite and fast states.
         qvel = self._qvel
@@ -322,7 +330,28 @@ class ImpedanceArm:
         return out
 
 
-def static_wrench_estimate(robot, frame: str | None, q: np.ndarray, tau_static: np.ndarray) -> np.ndarray:
+def tool_kinematics(robot, frame: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position (N, 3), rotation (N, 3, 3) and LOCAL_WORLD_ALIGNED Jacobian (N, 6, n) of a
+    robot frame at many configurations ``q`` (N, n), from Pinocchio.
+
+    The MuJoCo tool site sits exactly at this frame (the scene is built from the same
+    URDF), so the runner computes these after the run instead of reading them every step.
+    """
+    model = robot.model
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    rows = q.shape[0]
+    position, rotation = np.empty((rows, 3)), np.empty((rows, 3, 3))
+    jac = np.empty((rows, 6, model.nv))
+    for k in range(rows):
+        jac[k] = pin.computeFrameJacobian(model, data, q[k], fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        pose = pin.updateFramePlacement(model, data, fid)
+        position[k] = pose.translation
+        rotation[k] = pose.rotation
+    return position, rotation, jac
+
+
+def static_wrench_estimate(robot, frame: str | None, q: np.ndarray, tau_static: np.ndarray, jac: np.ndarray | None = None) -> np.ndarray:
     """The controller's static wrench model ``h = (J(q)^T)^+ tau`` for many samples.
 
     Args:
@@ -330,6 +359,7 @@ def static_wrench_estimate(robot, frame: str | None, q: np.ndarray, tau_static: 
         frame: the tool frame; ``None`` gives NaN.
         q: measured joint positions, shape (N, n).
         tau_static: ``K (q_v - q)``, shape (N, n).
+        jac: the frame's Jacobians at ``q`` if already computed (:func:`tool_kinematics`).
 
     Returns:
         Shape (N, 6): force and moment about the frame origin, world axes.
@@ -337,13 +367,9 @@ def static_wrench_estimate(robot, frame: str | None, q: np.ndarray, tau_static: 
     rows = q.shape[0]
     if frame is None or rows == 0:
         return np.full((rows, 6), math.nan)
-    model = robot.model
-    data = model.createData()
-    fid = model.getFrameId(frame)
-    jac = np.empty((rows, 6, model.nv))
-    for k in range(rows):
-        jac[k] = pin.computeFrameJacobian(model, data, q[k], fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    # rcond as numpy's lstsq default scale: near a singularity the estimate is
+    if jac is None:
+        jac = tool_kinematics(robot, frame, q)[2]
+    # A relative cut-off on the singular values: near a singularity the estimate is
     # ill-conditioned (the paper warns about exactly that), not infinite.
     jt_pinv = np.linalg.pinv(np.transpose(jac, (0, 2, 1)), rcond=1e-8)
     return np.einsum("kij,kj->ki", jt_pinv, tau_static)
@@ -426,44 +452,36 @@ def simulate(
     # The log rows double as the loop's state (no per-step allocations): q_v[k] is
     # what the controller sees at step k, q_v[k + 1] = q_v[k] + T qdot_v[k].
     t_log, q_log, qdot_log, qv_log = a["t"], a["q"], a["qdot"], a["q_v"]
-    tool_log, tau_log, tau_static_log = a["tool_position"], a["tau"], a["tau_impedance"]
-    # The tool's sensor readings (site frame) and the site's orientation are stored raw
-    # and turned into world-axes wrenches after the run, in one vectorized step.
+    tau_log, tau_static_log = a["tau"], a["tau_impedance"]
+    # The tool's sensor readings (in the tool frame) are stored raw; the tool's pose, the
+    # world-axes wrench and the static estimate follow from the logged q after the run.
     has_tool = scene.tool_site >= 0
     if has_tool:
-        adr = scene.tool_sensor_adr
-        tool_now = arm.data.site_xpos[scene.tool_site]
-        rotation_now = arm.data.site_xmat[scene.tool_site]
-        sensors_now = arm.data.sensordata[adr : adr + 6]
+        sensors_now = arm.data.sensordata[scene.tool_sensor_adr : scene.tool_sensor_adr + 6]
     sensor_log = np.zeros((steps, 6))
-    rotation_log = np.zeros((steps, 9))
     q_v_next = q0.copy()
     report_every = max(1, int(rate / 20))  # the bar redraws at most every 0.05 simulated s
     error: SimulationError | None = None
     start = time.perf_counter()
     try:
         for k in range(steps):
-            t = k * period
-            t_log[k] = t
             arm.read_state(q_log[k], qdot_log[k])
             qv_log[k] = q_v_next
             if has_tool:
-                tool_log[k] = tool_now
                 sensor_log[k] = sensors_now
-                rotation_log[k] = rotation_now
             result = controller.step(q_log[k], qv_log[k])
             buf.record_controller(k, result)
             buf.rows = k + 1
             qdot_v = result.qdot_v
             if not math.isfinite(qdot_v @ qdot_v):  # NaN or inf anywhere
                 raise SimulationError(
-                    f"the controller returned a non-finite qdot_v at t = {t:.3f} s (status {result.status})"
+                    f"the controller returned a non-finite qdot_v at t = {k * period:.3f} s (status {result.status})"
                 )
             q_v_next = qv_log[k] + period * qdot_v
             tau, tau_static = arm.torque(q_v_next)
             tau_log[k] = tau
             tau_static_log[k] = tau_static
-            arm.apply_disturbances(t)
+            arm.apply_disturbances(k * period)
             arm.advance(tau)
             if recorder is not None:
                 recorder.capture(arm.data, arm.time)
@@ -483,16 +501,18 @@ def simulate(
             live.close()
 
     rows = buf.rows
-    if scene.tool_site >= 0:
-        rotations = rotation_log[:rows].reshape(rows, 3, 3)
-        a["wrench_measured"][:rows, :3] = np.einsum("kij,kj->ki", rotations, sensor_log[:rows, :3])
-        a["wrench_measured"][:rows, 3:] = np.einsum("kij,kj->ki", rotations, sensor_log[:rows, 3:])
+    t_log[:rows] = np.arange(rows) * period
+    if has_tool:
+        q_rows = q_log[:rows]
+        position, rotation, jac = tool_kinematics(robot, scene.tool_frame, q_rows)
+        a["tool_position"][:rows] = position
+        a["wrench_measured"][:rows, :3] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, :3])
+        a["wrench_measured"][:rows, 3:] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, 3:])
+        # The estimate at the controller's inputs (q_v[k], q[k]): the value its wrench task sees.
+        a["wrench_estimate"][:rows] = static_wrench_estimate(
+            robot, scene.tool_frame, q_rows, stiffness * (qv_log[:rows] - q_rows), jac=jac
+        )
     log = buf.finish(rows, completed=error is None, error=str(error) if error else None)
-    # The estimate at the controller's inputs (q_v[k], q[k]), i.e. the value its wrench
-    # task sees, computed after the run to keep Pinocchio out of the loop.
-    log.arrays["wrench_estimate"] = static_wrench_estimate(
-        robot, scene.tool_frame, np.nan_to_num(log["q"]), stiffness * np.nan_to_num(log["q_v"] - log["q"])
-    )
     meta["wall_time"] = wall
     if out is not None:
         log.save(out)

@@ -19,7 +19,7 @@ from taskdsl.sim import _gl
 import mujoco  # noqa: E402  (after _gl)
 
 #: Frames per second of the MP4 and its size in pixels (multiples of 16 for H.264). Kept
-#: small: rendering on the CPU (llvmpipe) costs about 10 ms per frame at this size.
+#: small: rendering on the CPU (llvmpipe) costs some 20-70 ms per frame at this size.
 FPS = 30
 WIDTH, HEIGHT = 640, 368
 CAMERA = "overview"

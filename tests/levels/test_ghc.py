@@ -216,7 +216,9 @@ def test_absent_task_is_no_task(compiled, tmp_path):
         q = np.array(base.scene.initial) + rng.uniform(-0.3, 0.3, 7)
         for controller in (with_absent, reduced):
             controller.params = controller.initial_parameters(q)
+            # Wide joint bounds: an active bound may use the removed task's null-space freedom.
             controller.set_parameter("limits.acceleration", 1e5)
+            controller.set_parameter("limits.velocity", 100.0)
             controller.qdot_prev = np.zeros(7)
         a, b = with_absent.step(q, q), reduced.step(q, q)
         assert a.ok and b.ok
