@@ -204,6 +204,8 @@ class LogBuffer:
             self._level_status = None
         self._task_keys: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
         self._slacks: list[np.ndarray] = []
+        self._status: list[int] = []
+        self._level_statuses: list[tuple[int, ...]] = []
 
     def _allocate(self, result) -> None:
         names = tuple(result.tasks)
@@ -229,18 +231,19 @@ class LogBuffer:
         a["qdot_v"][k] = result.qdot_v
         a["qdot_v_lower"][k] = result.joint_velocity_lower
         a["qdot_v_upper"][k] = result.joint_velocity_upper
-        a["status"][k] = result.status
+        # Python ints and tuples go to lists: turning a small tuple into an array row costs
+        # more than the controller's whole output copy; they become arrays in finish().
+        self._status.append(result.status)
+        self._level_statuses.append(result.level_status)
         if self._layout is not None:
             flat = self._flat
             flat["sigma"][k] = result.sigma
             flat["sigma_lower"][k] = result.sigma_lower
             flat["sigma_upper"][k] = result.sigma_upper
             flat["slack"][k] = result.slack
-            self._level_status[k] = result.level_status
             return
         if self._level_status is None:
             self._allocate(result)
-        self._level_status[k] = result.level_status
         tasks = result.tasks
         for name, value, lower, upper in self._task_keys:
             v, lo, hi = tasks[name]
@@ -255,7 +258,11 @@ class LogBuffer:
         self.meta["completed"] = completed
         self.meta["error"] = error
         arrays = {k: v[:rows].copy() for k, v in self.arrays.items()}
+        arrays["status"][: len(self._status[:rows])] = self._status[:rows]
         if self._level_status is not None:
+            recorded = self._level_statuses[:rows]
+            if recorded:
+                self._level_status[: len(recorded)] = recorded
             arrays["level_status"] = self._level_status[:rows].copy()
         if self._layout is not None:
             tasks, levels = self._layout

@@ -14,6 +14,11 @@ code, called through :mod:`taskdsl.runtime`) sets ``qdot_v`` at the control rate
 
 The bias term (gravity, Coriolis) is MuJoCo's ``qfrc_bias``: the impedance then acts as a
 pure spring-damper about ``q_v``, as a real LWR's gravity-compensated joint impedance does.
+
+The loop body is kept to array copies into the preallocated log (it sets the speed of the
+whole run); what can be derived from the logged q afterwards is: the tool's pose, the
+world-axes contact wrench (from the raw tool sensor readings) and the controller's static
+wrench estimate (Pinocchio).
 """
 
 from __future__ import annotations
@@ -143,6 +148,7 @@ class ImpedanceArm:
         self.K = np.asarray(stiffness, dtype=float)
         self.period = float(control_period)
         self.substeps = max(1, int(round(control_period / self.model.opt.timestep)))
+        self._period_exact = self.substeps * float(self.model.opt.timestep)  # physics time per advance()
         self._qa, self._va, self._act = scene.qpos_adr, scene.dof_adr, scene.actuator_ids
         n = len(self._qa)
         # The built-in model maps joint i to qpos[i], qvel[i], ctrl[i]: slices then give
@@ -255,7 +261,7 @@ class ImpedanceArm:
         # MuJoCo resets a state with bad accelerations, positions or velocities (warning
         # BADQACC/BADQPOS/BADQVEL, time back to 0): a time that did not advance gives it
         # away at once; the warning counters are read when it does, and every 25 steps.
-        expected = self._time0 + self._steps * self.substeps * self.model.opt.timestep
+        expected = self._time0 + self._steps * self._period_exact
         if d.time < expected - 1e-9 or self._steps % 25 == 0:
             counts = d.warning.number.take(self._warning_ids)
             fatal = counts > self._warnings

@@ -6,14 +6,16 @@ import contextlib
 import io
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from taskdsl.cli import main
-from taskdsl.errors import SpecError
+from taskdsl.errors import SimulationError, SpecError, TaskdslError
 from taskdsl.levels import STRATEGIES, Strategy
+from taskdsl.sim import compare as compare_module
 from taskdsl.sim.compare import (
     FIGURE,
     TABLE_JSON,
@@ -94,9 +96,31 @@ def test_non_applicable_strategy_is_a_row_not_a_crash(compared):
     assert row["status"] == "not applicable"
     assert "cannot express wrench tasks" in row["message"]
     assert row["jerk"] is None and row["tasks"] == {}
-    line = (out / TABLE_MD).read_text().splitlines()
-    assert any(l.startswith(f"| {NEVER} ") and "not applicable: " in l for l in line)
+    lines = (out / TABLE_MD).read_text().splitlines()
+    assert any(line.startswith(f"| {NEVER} ") and "not applicable: " in line for line in lines)
     assert not (out / NEVER / "log.npz").exists()
+
+
+def test_unstable_run_is_a_failed_row_scored_on_its_partial_log(compared, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "unstable"
+    shutil.copytree(compared[3] / "cascade" / "controller", out / "cascade" / "controller")  # reused build
+    simulate = compare_module.simulate
+
+    def unstable(*args, **kwargs):
+        log = simulate(*args, **{**kwargs, "duration": 0.2}).log
+        cause = SimulationError("the simulation went unstable at t = 0.200 s: a test")
+        failure = SimulationError(f"{cause}; the log up to then is in {out}")
+        failure.log = log
+        raise failure from cause
+
+    monkeypatch.setattr(compare_module, "simulate", unstable)
+    status = main(["compare", str(TABLE2), "--strategies", "cascade", "--duration", "1", "--out", str(out), "--no-progress"])
+    captured = capsys.readouterr()
+    assert status == 1, captured.err
+    row = json.loads((out / TABLE_JSON).read_text())["strategies"][0]
+    assert row["status"] == "failed" and row["message"] == "the simulation went unstable at t = 0.200 s: a test"
+    assert row["sim_time"] == pytest.approx(0.2) and math.isfinite(row["jerk"])
+    assert "failed at 0.200 s: the simulation went unstable" in captured.out
 
 
 def test_unknown_strategy_is_a_clear_error(tmp_path, capsys):
@@ -126,7 +150,7 @@ def test_bad_spec_is_located(tmp_path, capsys):
 def test_parse_strategies():
     assert parse_strategies(None) is None
     assert parse_strategies(" cascade, reverse_priority,cascade ") == ["cascade", "reverse_priority"]
-    with pytest.raises(Exception, match="no strategy named"):
+    with pytest.raises(TaskdslError, match="no strategy named"):
         parse_strategies(" , ")
 
 
