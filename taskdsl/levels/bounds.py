@@ -10,7 +10,13 @@ and position, velocity, acceleration and torque limits are shaped into velocity 
     qdot_m = max((q_hat_min - q_v) / T, -v_max, -sqrt(2 a_max (q_v - q_hat_min)))
 
 (the paper writes q for the virtual position in these bounds; the integrated quantity is
-q_v, so q_v is used). Two additions make the bounds well defined every step:
+q_v, so q_v is used). The braking term sqrt(2 a d) is the continuous-time one; at a step T
+it lets q_v arrive at a limit with up to a T / 2 too much speed, which then must be dropped
+in one step (measured: 35 rad/s^2 against a 17.45 limit). The discrete-time version,
+a T (sqrt(1/4 + 2 d / (a T^2)) - 1/2), is the speed from which braking by a T per step stops
+at the limit (up to 12.5 % harder in the one step that lands on it, where the staircase
+meets the limit between two samples). Two additions make the bounds well
+defined every step:
 
 * the acceleration of q_v itself is bounded by intersecting with
   [qdot_prev - a_max T, qdot_prev + a_max T];
@@ -42,8 +48,8 @@ def joint_velocity_bounds(
     q_hat_min = ca.fmax(q - reach, position_lower)
     q_hat_max = ca.fmin(q + reach, position_upper)
 
-    upper = ca.fmin((q_hat_max - q_v) / period, ca.sqrt(2 * acceleration * ca.fmax(q_hat_max - q_v, 0)))
-    lower = ca.fmax((q_hat_min - q_v) / period, -ca.sqrt(2 * acceleration * ca.fmax(q_v - q_hat_min, 0)))
+    upper = ca.fmin((q_hat_max - q_v) / period, _braking_velocity(q_hat_max - q_v, acceleration, period))
+    lower = ca.fmax((q_hat_min - q_v) / period, -_braking_velocity(q_v - q_hat_min, acceleration, period))
     upper = ca.fmin(ca.fmax(upper, -velocity), velocity)
     lower = ca.fmin(ca.fmax(lower, -velocity), velocity)
     # An empty window (q_hat_min > q_hat_max): stop at its middle rather than fail.
@@ -55,3 +61,9 @@ def joint_velocity_bounds(
     step = acceleration * period
     accel_lower, accel_upper = qdot_prev - step, qdot_prev + step
     return ca.fmin(ca.fmax(lower, accel_lower), upper), ca.fmax(ca.fmin(upper, accel_upper), lower)
+
+
+def _braking_velocity(distance: ca.SX, acceleration: ca.SX, period: float) -> ca.SX:
+    """Largest speed that stops within ``distance`` when slowing by a T per step of T."""
+    step = acceleration * period
+    return step * (ca.sqrt(0.25 + 2 * ca.fmax(distance, 0) / (step * period)) - 0.5)
