@@ -162,7 +162,8 @@ class ImpedanceArm:
         # Diagonal of the joint-space inertia: MuJoCo keeps M in data.M as compressed rows
         # of the lower triangle (M_rowadr, M_rownnz), each row ending at its diagonal.
         m = self.model
-        self._m_diag_adr = (m.M_rowadr + m.M_rownnz - 1)[scene.dof_adr].copy()
+        # (intp: indexing with MuJoCo's int32 arrays converts them on every call.)
+        self._m_diag_adr = (m.M_rowadr + m.M_rownnz - 1)[scene.dof_adr].astype(np.intp)
         self._damping_factor = 2.0 * DAMPING_RATIO * np.sqrt(self.K)
         self._warning_ids = np.array([int(w) for w in _FATAL_WARNINGS])
         self._disturbances = [
@@ -174,6 +175,7 @@ class ImpedanceArm:
         self._warnings = np.zeros(len(_FATAL_WARNINGS), dtype=int)
         self._time0, self._steps = 0.0, 0
         self._qpos, self._qvel, self._bias = self.data.qpos, self.data.qvel, self.data.qfrc_bias
+        self._mass = self.data.M  # views into MjData stay valid for its lifetime
 
     # --- state --------------------------------------------------------------------------
 
@@ -221,8 +223,7 @@ class ImpedanceArm:
         The commanded torque adds damping and MuJoCo's bias forces and is clipped to the
         motors' range.
         """
-        d = self.data
-        damping = self._damping_factor * np.sqrt(d.M[self._m_diag_adr])
+        damping = self._damping_factor * np.sqrt(self._mass[self._m_diag_adr])
         tau_static = self.K * (q_v - self._qpos[self._qa])
         tau = tau_static - damping * self._qvel[self._va] + self._bias[self._va]
         # minimum/maximum: np.clip costs twice as much on 7 entries (this runs every step).

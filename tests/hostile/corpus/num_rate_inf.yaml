@@ -1,0 +1,6 @@
+# class: numbers; expect: controller rate
+taskdsl: 1
+name: hostile
+controller: {rate: .inf}
+tasks:
+  - {name: a, type: joint_position, target: 0}

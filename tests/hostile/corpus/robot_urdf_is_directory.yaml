@@ -1,0 +1,6 @@
+# class: robot; expect: not found
+taskdsl: 1
+name: hostile
+robot: {urdf: .}
+tasks:
+  - {name: a, type: joint_position, target: 0}

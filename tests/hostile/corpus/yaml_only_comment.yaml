@@ -1,0 +1,2 @@
+# class: yaml; expect: empty spec
+# nothing here

@@ -1,0 +1,3 @@
+# class: yaml; expect: YAML syntax error
+taskdsl: 1
+	name: hostile
