@@ -35,7 +35,7 @@ class StepResult:
 
     __slots__ = ("_layout", "_doubles", "_ints")
 
-    def __init__(self, layout: _Layout, doubles: np.ndarray, ints: np.ndarray) -> None:
+    def __init__(self, layout: OutputLayout, doubles: np.ndarray, ints: np.ndarray) -> None:
         self._layout = layout
         self._doubles = doubles
         self._ints = ints
@@ -71,6 +71,11 @@ class StepResult:
         return self.status == 0
 
     @property
+    def raw(self) -> tuple[np.ndarray, np.ndarray]:
+        """The whole output as (doubles, ints), laid out as ``Controller.output_layout`` says."""
+        return self._doubles, self._ints
+
+    @property
     def slacks(self) -> tuple[np.ndarray, ...]:
         """The slack of each level's own rows."""
         slack = self.slack
@@ -87,7 +92,7 @@ class StepResult:
 
 
 @dataclass(frozen=True)
-class _Layout:
+class OutputLayout:
     """Where each output lives in the C output struct (doubles first, then ints)."""
 
     manifest: dict
@@ -97,7 +102,7 @@ class _Layout:
     levels_alloc: int
 
     @classmethod
-    def of(cls, manifest: dict) -> _Layout:
+    def of(cls, manifest: dict) -> OutputLayout:
         n, rows = int(manifest["n"]), int(manifest["rows"])
         rows_alloc, levels = max(rows, 1), len(manifest["levels"])
         slices, offset = {}, 0
@@ -152,7 +157,7 @@ class Controller:
             raise TaskdslError("controller workspace allocation failed")
         self._out = self._output_type()
         self._out_address = ctypes.addressof(self._out)
-        self._layout = _Layout.of(m)
+        self._layout = self.output_layout = OutputLayout.of(m)
         self._out_doubles = np.frombuffer(self._out, dtype=np.float64, count=self._layout.doubles)
         self._out_ints = np.frombuffer(self._out, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles)
         self.params = np.zeros(int(m["parameter_count"]))

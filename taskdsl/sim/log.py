@@ -168,7 +168,7 @@ class LogBuffer:
     and the arrays are allocated at the first :meth:`record_controller` call.
     """
 
-    def __init__(self, steps: int, n: int, meta: dict[str, Any], manifest: dict[str, Any] | None = None):
+    def __init__(self, steps: int, n: int, meta: dict[str, Any], manifest: dict[str, Any] | None = None, output_layout=None):
         self.steps = steps
         self.rows = 0
         self.meta = meta
@@ -202,6 +202,11 @@ class LogBuffer:
             self.meta["levels"] = len(manifest["levels"])
         else:
             self._level_status = None
+        # A compiled controller's whole output row per step (one copy each), decoded at finish.
+        self._output_layout = output_layout if self._layout is not None else None
+        if self._output_layout is not None:
+            self._raw_doubles = np.full((steps, output_layout.doubles), math.nan)
+            self._raw_ints = np.zeros((steps, output_layout.levels_alloc + 2), dtype=np.intc)
         self._task_keys: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
         self._slacks: list[np.ndarray] = []
         self._status: list[int] = []
@@ -227,6 +232,11 @@ class LogBuffer:
 
     def record_controller(self, k: int, result) -> None:
         """Store the controller's answer of step ``k`` (a ``StepResult``)."""
+        if self._output_layout is not None:
+            doubles, ints = result.raw
+            self._raw_doubles[k] = doubles
+            self._raw_ints[k] = ints
+            return
         a = self.arrays
         a["qdot_v"][k] = result.qdot_v
         a["qdot_v_lower"][k] = result.joint_velocity_lower
@@ -253,10 +263,28 @@ class LogBuffer:
         for store, s in zip(self._slacks, result.slacks):
             store[k] = s
 
+    def _decode_raw(self, rows: int) -> None:
+        layout, doubles, ints = self._output_layout, self._raw_doubles[:rows], self._raw_ints[:rows]
+
+        def field(name: str) -> np.ndarray:
+            start, stop = layout.slices[name]
+            return doubles[:, start:stop]
+
+        a = self.arrays
+        a["qdot_v"][:rows] = field("qdot_v")
+        a["qdot_v_lower"][:rows] = field("qdot_lower")
+        a["qdot_v_upper"][:rows] = field("qdot_upper")
+        for key in ("sigma", "sigma_lower", "sigma_upper", "slack"):
+            self._flat[key][:rows] = field(key)
+        self._status = ints[:, layout.levels_alloc].tolist()
+        self._level_statuses = [tuple(row) for row in ints[:, : layout.levels]]
+
     def finish(self, rows: int, *, completed: bool, error: str | None = None) -> SimLog:
         """The log of the first ``rows`` steps, with ``completed`` / ``error`` in the metadata."""
         self.meta["completed"] = completed
         self.meta["error"] = error
+        if self._output_layout is not None:
+            self._decode_raw(rows)
         arrays = {k: v[:rows].copy() for k, v in self.arrays.items()}
         arrays["status"][: len(self._status[:rows])] = self._status[:rows]
         if self._level_status is not None:

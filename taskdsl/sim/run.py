@@ -448,7 +448,7 @@ def simulate(
         "tool_frame": scene.tool_frame,
         "initial": q0.tolist(),
     }
-    buf = LogBuffer(steps, n, meta, getattr(controller, "manifest", None))
+    buf = LogBuffer(steps, n, meta, getattr(controller, "manifest", None), getattr(controller, "output_layout", None))
     a = buf.arrays
 
     recorder = video_mod.VideoRecorder(scene, out / "video.mp4") if video else None

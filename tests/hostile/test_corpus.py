@@ -43,6 +43,7 @@ TIME_LIMIT = 1.0  # s per in-process call
 # A hanging case is cut off after this long so that it fails instead of stalling the suite
 # (the merge-key bomb grows by ~40 MB/s; 3 s keep it below ~150 MB).
 GUARD = 3.0
+PROGRESS = re.compile(r"^taskdsl: (?!error)")
 HEADER = re.compile(r"^# class: (?P<cls>\w+); expect: (?P<expect>.*)$")
 
 KNOWN_BUGS = {
@@ -108,7 +109,8 @@ def run_cli(args: list[str]) -> tuple[int, str, str, float]:
 
 
 def assert_located(path: Path, stderr: str, expect: str) -> None:
-    lines = [line for line in stderr.splitlines() if line.strip()]
+    # `compile` reports its passes as "taskdsl: <pass>"; "taskdsl: error: ..." is an unlocated error.
+    lines = [line for line in stderr.splitlines() if line.strip() and not PROGRESS.match(line)]
     assert lines, "no message on stderr"
     assert "Traceback" not in stderr
     prefix = re.compile(rf"^{re.escape(str(path))}:\d+:\d+: \S")
