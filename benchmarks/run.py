@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from suite.common import RESULTS, Settings, machine, single_thread_env, write_result  # noqa: E402
 
-ORDER = ("prepare", "compiled_c", "compiled_python", "reference", "daqp_hierarchical", "pink", "memory",
+ORDER = ("prepare", "compiled_c", "compiled_c_trajectory", "compiled_python", "reference", "daqp_hierarchical", "pink", "memory",
          "compile", "scaling", "profile")
 
 

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import BUILD, TABLE2_BUILD, TABLE2_SPEC, TABLE2_STATES, Settings, States, random_states, stats_us
+from .common import (BUILD, TABLE2_BUILD, TABLE2_SPEC, TABLE2_STATES, TABLE2_TRAJECTORY, Settings, States, random_states,
+                     stats_us, trajectory_states)
 from .harness import daqp_harness, run_timed, step_harness
 
 C_QDOT = BUILD / "table2_qdot_c.npy"
@@ -55,6 +56,8 @@ def case_prepare(settings: Settings) -> dict:
     compile_s = time.perf_counter() - start
     states = random_states(controller, settings.states, seed=20261201)
     states.save(TABLE2_STATES)
+    robot, _ = pipeline.bind(pipeline.load(TABLE2_SPEC))
+    trajectory_states(controller, pipeline.load(TABLE2_SPEC), robot, duration=2.0 if settings.quick else 12.0).save(TABLE2_TRAJECTORY)
     return {"controller": str(TABLE2_BUILD), "states": states.count, "n": controller.n, "parameters": int(controller.params.size),
             "rows": controller.rows, "levels": controller.level_count, "compile_s": compile_s}
 
@@ -69,6 +72,19 @@ def case_compiled_c(settings: Settings) -> dict:
         report, times, qdot = run_timed(exe, TABLE2_STATES, settings.warmup, settings.c_passes, work, states.count, states.q.shape[1])
     np.save(C_QDOT, qdot)
     return {"what": "td_table2_point_to_point_step from a C harness (clock_gettime per call), linked with the shipped .so",
+            "timing": stats_us(times), "failures": report["failures"], "states": states.count,
+            "warmup": settings.warmup, "passes": settings.c_passes}
+
+
+def case_compiled_c_trajectory(settings: Settings) -> dict:
+    """The compiled step from C along a simulated Table II run, states in their order."""
+    states = States.load(TABLE2_TRAJECTORY)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        exe = step_harness(TABLE2_BUILD, work / "step_harness")
+        report, times, _ = run_timed(exe, TABLE2_TRAJECTORY, settings.warmup, settings.c_passes, work, states.count, states.q.shape[1])
+    return {"what": "td_table2_point_to_point_step from a C harness over the consecutive inputs of a simulated Table II run "
+                    "(each level warm-starts from its previous working set, as in use)",
             "timing": stats_us(times), "failures": report["failures"], "states": states.count,
             "warmup": settings.warmup, "passes": settings.c_passes}
 
@@ -100,17 +116,16 @@ def case_compiled_python(settings: Settings) -> dict:
         if i < count:
             qdot[k] = result.qdot_v
 
-    # The bare ctypes call with pointers made beforehand: the floor of any ctypes binding.
-    double_p = ctypes.POINTER(ctypes.c_double)
-    pointers = [tuple(a.ctypes.data_as(double_p) for a in row) for row in rows]
-    step, ws, out = controller._step, controller._workspace, controller._out_p  # noqa: SLF001 - measuring the binding
+    # The bare ctypes call with addresses taken beforehand: the floor of any ctypes binding.
+    addresses = [tuple(a.ctypes.data for a in row) for row in rows]
+    step, ws, out = controller._step, controller._workspace, controller._out_address  # noqa: SLF001 - measuring the binding
     raw = np.empty(settings.python_calls)
     for i in range(settings.python_calls):
-        q, q_v, qdp, p = pointers[i % count]
+        q, q_v, qdp, p = addresses[i % count]
         t0 = perf()
         step(ws, q, q_v, qdp, p, out)
         raw[i] = perf() - t0
-    # Its parts: argument checks and pointer conversion, and the StepResult copies.
+    # Its parts: copying the inputs into the controller's buffers, and the result's copy.
     from taskdsl.runtime.controller import StepResult
 
     convert = np.empty(settings.python_calls)
@@ -118,13 +133,12 @@ def case_compiled_python(settings: Settings) -> dict:
     for i in range(settings.python_calls):
         q, q_v, qdp, p = rows[i % count]
         t0 = perf()
-        qq = np.ascontiguousarray(q, dtype=float)
-        vv = np.ascontiguousarray(q_v, dtype=float)
-        pp = np.ascontiguousarray(p, dtype=float)
-        _ = (qq.shape != (controller.n,), vv.shape, pp.shape)
-        _ = (qq.ctypes.data_as(double_p), vv.ctypes.data_as(double_p), qdp.ctypes.data_as(double_p), pp.ctypes.data_as(double_p))
+        controller._q[:] = q  # noqa: SLF001
+        controller._q_v[:] = q_v  # noqa: SLF001
+        controller._p[:] = p  # noqa: SLF001
+        controller._qdot[:] = qdp  # noqa: SLF001
         t1 = perf()
-        StepResult(controller, controller._out).qdot_v.copy()  # noqa: SLF001
+        StepResult(controller.output_layout, controller._out_doubles.copy(), controller._out_ints.copy()).qdot_v  # noqa: SLF001
         t2 = perf()
         convert[i], result_copy[i] = t1 - t0, t2 - t1
     c_qdot = np.load(C_QDOT) if C_QDOT.exists() else None
@@ -423,6 +437,7 @@ def case_profile(settings: Settings) -> dict:
 CASES = {
     "prepare": case_prepare,
     "compiled_c": case_compiled_c,
+    "compiled_c_trajectory": case_compiled_c_trajectory,
     "compiled_python": case_compiled_python,
     "reference": case_reference,
     "daqp_hierarchical": case_daqp_hierarchical,

@@ -23,6 +23,7 @@ BUILD = BENCH_DIR / "build"  # ignored (the repository ignores every build/ fold
 TABLE2_SPEC = REPO / "specs" / "table2_point_to_point.yaml"
 TABLE2_BUILD = BUILD / "table2"
 TABLE2_STATES = BUILD / "table2_states.bin"
+TABLE2_TRAJECTORY = BUILD / "table2_trajectory.bin"
 
 
 @dataclass(frozen=True)
@@ -144,6 +145,30 @@ def random_states(controller, count: int, seed: int) -> States:
     p = np.empty((count, base.size))
     for k in range(count):
         p[k] = controller.initial_parameters(q_v[k] + rng.normal(0.0, 0.05, n), base)
+    return States(q, q_v, qdot_prev, p)
+
+
+def trajectory_states(controller, spec, robot, duration: float) -> States:
+    """The controller inputs of consecutive steps of a simulation of ``spec``.
+
+    This is how a controller is called in use: each state follows the previous one, so the
+    QP of each level starts from the working set of the step before.
+    """
+    from taskdsl.sim.run import simulate
+
+    rows: list[tuple[np.ndarray, ...]] = []
+    step = controller.step
+
+    def recording_step(q, q_v, params=None):
+        rows.append((np.array(q), np.array(q_v), controller.qdot_prev.copy(), controller.params.copy()))
+        return step(q, q_v, params)
+
+    controller.step = recording_step
+    try:
+        simulate(spec, controller, robot, duration=duration, progress=False)
+    finally:
+        controller.step = step
+    q, q_v, qdot_prev, p = (np.array(column) for column in zip(*rows))
     return States(q, q_v, qdot_prev, p)
 
 

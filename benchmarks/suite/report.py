@@ -32,6 +32,7 @@ def _get(record: dict | None, *path, default=None):
 def summarize(machine: dict, settings: Settings, durations: dict, failed: list[str]) -> dict:
     """Collects this run's result files into one summary with ratios and goal checks."""
     c = read_result("compiled_c")
+    c_trajectory = read_result("compiled_c_trajectory")
     py = read_result("compiled_python")
     ref = read_result("reference")
     dq = read_result("daqp_hierarchical")
@@ -44,6 +45,8 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
     c_med, c_p99 = _get(c, "timing", "median_us"), _get(c, "timing", "p99_us")
     figures = {
         "c_median_us": c_med, "c_p99_us": c_p99,
+        "c_trajectory_median_us": _get(c_trajectory, "timing", "median_us"),
+        "c_trajectory_p99_us": _get(c_trajectory, "timing", "p99_us"),
         "python_median_us": _get(py, "timing", "median_us"), "python_p99_us": _get(py, "timing", "p99_us"),
         "python_raw_ctypes_median_us": _get(py, "raw_ctypes_call", "median_us"),
         "reference_median_us": _get(ref, "timing", "median_us"), "reference_p99_us": _get(ref, "timing", "p99_us"),
@@ -102,7 +105,8 @@ def _fmt(value, unit: str = "", digits: int = 1) -> str:
 def _text(s: dict) -> str:
     f, r, m = s["figures"], s["ratios"], s["machine"]
     lines = [f"machine: {m['cpu']}, {m['cores']} cores, {m['date']} (load {m['load_average']})",
-             f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)}",
+             f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)} (random states); "
+             f"median {_fmt(f['c_trajectory_median_us'], ' us', 2)}, p99 {_fmt(f['c_trajectory_p99_us'], ' us', 2)} (along a simulated run)",
              f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, p99 {_fmt(f['python_p99_us'], ' us', 2)}; "
              f"overhead {_fmt(r['python_overhead_us'], ' us', 2)} (bare ctypes call {_fmt(f['python_raw_ctypes_median_us'], ' us', 2)})",
              f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up {_fmt(r['speedup_vs_reference'], 'x')}",
@@ -201,6 +205,8 @@ def _readme(s: dict, history: list[dict]) -> None:
         "|---" * (len(runs) + 1) + "|",
         row("compiled step from C, median", "c_median_us", " us"),
         row("compiled step from C, p99", "c_p99_us", " us"),
+        row("compiled step from C along a simulated run, median", "c_trajectory_median_us", " us"),
+        row("compiled step from C along a simulated run, p99", "c_trajectory_p99_us", " us"),
         row("Controller.step from Python, median", "python_median_us", " us"),
         row("Controller.step from Python, p99", "python_p99_us", " us"),
         row("bare ctypes call, median", "python_raw_ctypes_median_us", " us"),
