@@ -12,7 +12,7 @@ from pathlib import Path
 from taskdsl.errors import CompileError, ToolchainError
 from taskdsl.resources import cache_dir, codegen_dir
 
-CFLAGS = ("-O2", "-fPIC", "-std=c99", "-D_POSIX_C_SOURCE=200112L")
+CFLAGS = ("-O3", "-fPIC", "-std=c99", "-D_POSIX_C_SOURCE=200112L")
 
 
 def compiler() -> str:

@@ -76,7 +76,7 @@ def _c_list(values) -> str:
 
 
 def build_command(prefix: str, output: str) -> str:
-    return f"cc -O2 -o {output} example_main.c {prefix}.c {prefix}_problem.c daqp/src/*.c -Idaqp/include -lm"
+    return f"cc -O3 -o {output} example_main.c {prefix}.c {prefix}_problem.c daqp/src/*.c -Idaqp/include -lm"
 
 
 def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, library: str) -> dict:
