@@ -8,6 +8,8 @@ says what is wrong and what is allowed, at ``file:line:col``. Nothing is ever ev
 
 from __future__ import annotations
 
+import math
+
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -79,6 +81,14 @@ def loads_spec(text: str | bytes, filename: str = "<string>") -> Spec:
     return _Loader(filename).load(text)
 
 
+# Upper bound on a document's values with aliases expanded (a spec has a few hundred).
+MAX_NODES = 100_000
+# Upper bound on nesting (a spec needs about 5 levels).
+MAX_DEPTH = 50
+_OPENING = (yaml.BlockMappingStartToken, yaml.BlockSequenceStartToken, yaml.FlowMappingStartToken, yaml.FlowSequenceStartToken)
+_CLOSING = (yaml.BlockEndToken, yaml.FlowMappingEndToken, yaml.FlowSequenceEndToken)
+
+
 class _Loader:
     def __init__(self, filename: str) -> None:
         self.filename = filename
@@ -124,9 +134,31 @@ class _Loader:
             )
             return None
 
-    def _compose(self, text: str) -> Node | None:
+    def _too_deep(self, text: str) -> bool:
+        """Reports nesting deeper than MAX_DEPTH, found by the (iterative) YAML scanner.
+
+        The composer recurses once per level: thousands of levels would exhaust Python's
+        stack, slowly, so they are refused before it runs.
+        """
+        depth = 0
         try:
-            return yaml.compose(text, Loader=yaml.SafeLoader)
+            for token in yaml.scan(text, Loader=yaml.SafeLoader):
+                if isinstance(token, _OPENING):
+                    depth += 1
+                    if depth > MAX_DEPTH:
+                        self.error(self._mark(token.start_mark), f"the YAML is nested more than {MAX_DEPTH} levels deep; a spec needs a few")
+                        return True
+                elif isinstance(token, _CLOSING):
+                    depth -= 1
+        except yaml.YAMLError:
+            return False  # the composer reports it, located
+        return False
+
+    def _compose(self, text: str) -> Node | None:
+        if self._too_deep(text):
+            return None
+        try:
+            root = yaml.compose(text, Loader=yaml.SafeLoader)
         except yaml.MarkedYAMLError as exc:
             mark = exc.problem_mark or exc.context_mark
             problem = exc.problem or "invalid YAML"
@@ -138,7 +170,34 @@ class _Loader:
             self.error(Location(self.filename, line, col), f"YAML syntax error: control character {exc.character!r} is not allowed")
         except yaml.YAMLError as exc:
             self.error(Location(self.filename), f"YAML syntax error: {exc}")
+        else:
+            if root is not None and self._expands_too_far(root):
+                self.error(
+                    self.loc(root),
+                    f"the YAML expands to more than {MAX_NODES} values through anchors, aliases and merge keys; write the spec out",
+                )
+                return None
+            return root
         return None
+
+    @staticmethod
+    def _expands_too_far(root: Node) -> bool:
+        """Whether the document, with every alias expanded, has more than MAX_NODES nodes."""
+        # Counting with repetition, as the aliases would be expanded ("billion laughs"),
+        # iteratively: a deep document must not overflow the stack here either.
+        count, stack = 0, [root]
+        while stack:
+            node = stack.pop()
+            count += 1
+            if count > MAX_NODES:
+                return True
+            if isinstance(node, SequenceNode):
+                stack.extend(node.value)
+            elif isinstance(node, MappingNode):
+                for key, value in node.value:
+                    stack.append(key)
+                    stack.append(value)
+        return False
 
     # -- helpers ---------------------------------------------------------------------------
 
@@ -154,7 +213,11 @@ class _Loader:
 
     def _value(self, node: Node) -> Any:
         """The Python value of a scalar node (int, float, str, bool, None...)."""
-        return self._constructor.construct_object(node, deep=True)
+        try:
+            return self._constructor.construct_object(node, deep=True)
+        except ValueError:  # an integer of thousands of digits (Python's int() limit)
+            self.error(node, "number too long; write it with at most 20 digits (SI units)")
+            return math.nan
 
     def _describe(self, node: Node) -> str:
         if isinstance(node, MappingNode):

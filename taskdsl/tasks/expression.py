@@ -35,6 +35,8 @@ _UNARY = {
 }
 _BINARY = {"atan2": ca.atan2, "min": ca.fmin, "max": ca.fmax, "dot": ca.dot, "cross": ca.cross}
 FUNCTIONS = tuple(sorted([*_UNARY, *_BINARY, "position", "rotation"]))
+# Nesting depth of signs, parentheses and calls a formula may have (Python's stack is the limit).
+MAX_DEPTH = 100
 
 
 class Quantities:
@@ -74,6 +76,7 @@ class _Parser:
         self.frames, self.joints = frames, joints
         self.tokens = self._tokenize(text)
         self.index = 0
+        self.depth = 0  # of _factor, which every nesting (sign, parenthesis, call) passes
 
     def _tokenize(self, text: str) -> list[_Token]:
         tokens, pos = [], 0
@@ -130,11 +133,17 @@ class _Parser:
         return f(a, b)
 
     def _factor(self) -> ca.SX:
-        if self.current.text in ("-", "+"):
-            op = self._take()
-            value = self._factor()
-            return -value if op.text == "-" else value
-        return self._power()
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            raise self.fail(f"the expression is nested too deeply (more than {MAX_DEPTH} levels)", self.current.pos)
+        try:
+            if self.current.text in ("-", "+"):
+                op = self._take()
+                value = self._factor()
+                return -value if op.text == "-" else value
+            return self._power()
+        finally:
+            self.depth -= 1
 
     def _power(self) -> ca.SX:
         base = self._postfix()
