@@ -44,6 +44,10 @@ def joint_velocity_bounds(
     torque: ca.SX,
 ) -> tuple[ca.SX, ca.SX]:
     """Lower and upper bounds on qdot_v (n x 1 each), lower <= upper always."""
+    # Limits are runtime parameters: a negative one (a caller's mistake) counts as zero, and
+    # a stiffness below 1e-9 Nm/rad as 1e-9, so the bounds stay ordered and finite.
+    velocity, acceleration, torque = ca.fmax(velocity, 0), ca.fmax(acceleration, 0), ca.fmax(torque, 0)
+    stiffness = ca.fmax(stiffness, 1e-9)
     reach = torque / stiffness
     q_hat_min = ca.fmax(q - reach, position_lower)
     q_hat_max = ca.fmin(q + reach, position_upper)

@@ -201,7 +201,16 @@ class Controller:
             raise KeyError(f"unknown parameter '{name}'; available: {', '.join(self._params_by_name)}")
         p = self._params_by_name[name]
         size = p["shape"][0] * p["shape"][1]
-        block = np.broadcast_to(np.asarray(value, dtype=float), tuple(p["shape"])).reshape(-1, order="F")
+        value = np.asarray(value, dtype=float)
+        shape = tuple(p["shape"])
+        # A vector or matrix of the block's size is taken as it is (matrices column-major in
+        # p); anything else, a scalar in particular, is broadcast to the block's shape.
+        if value.size == size and value.ndim <= 1:
+            block = value.reshape(-1)
+        elif value.shape == shape:
+            block = value.reshape(-1, order="F")
+        else:
+            block = np.broadcast_to(value, shape).reshape(-1, order="F")
         self.params[p["offset"]: p["offset"] + size] = block
 
     def reset(self, q0) -> None:
