@@ -46,7 +46,8 @@ TOOL_TYPES = ("sphere", "box", "cylinder")
 TOOL_SIZES = {"sphere": (1, "radius"), "box": (3, "half extents x, y, z"), "cylinder": (2, "radius, half length")}
 MAX_TIMESTEP = 0.001  # s; the simulation must step at least as fast as 1 kHz
 ORTHONORMAL_TOLERANCE = 1e-9
-IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# Names become C identifiers and file names: keep them short enough for both.
+IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
 
 
 class _Collector:
@@ -89,7 +90,7 @@ def spec_diagnostics(spec: Spec) -> list[Diagnostic]:
     if spec.version != FORMAT_VERSION:
         out.error(spec.loc, f"unsupported format version {spec.version!r}; this taskdsl reads version {FORMAT_VERSION}")
     if not isinstance(spec.name, str) or not IDENTIFIER.match(spec.name):
-        out.error(spec.loc, f"spec name must be an identifier (letters, digits, _), got {spec.name!r}")
+        out.error(spec.loc, f"spec name must be an identifier (letters, digits, _; at most 64), got {spec.name!r}")
     if not spec.tasks:
         out.error(spec.loc, "a spec needs at least one task under 'tasks'")
     diagnostics = out.diagnostics
@@ -290,7 +291,7 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
     out = _Collector()
     label = f"task '{task.name}'"
     if not isinstance(task.name, str) or not IDENTIFIER.match(task.name):
-        out.error(task.where("name"), f"task name must be an identifier (letters, digits, _), got {task.name!r}")
+        out.error(task.where("name"), f"task name must be an identifier (letters, digits, _; at most 64), got {task.name!r}")
     if task.type not in TASK_TYPES:
         out.error(task.where("type"), f"unknown task type {task.type!r} in {label}; {one_of(str(task.type), TASK_TYPES)}")
         return out.diagnostics
@@ -482,7 +483,7 @@ def _tool(out: _Collector, tool: ToolSpec) -> None:
 
 def _obstacle(out: _Collector, obstacle: ObstacleSpec) -> None:
     if not isinstance(obstacle.name, str) or not IDENTIFIER.match(obstacle.name):
-        out.error(obstacle.where("name"), f"obstacle name must be an identifier (letters, digits, _), got {obstacle.name!r}")
+        out.error(obstacle.where("name"), f"obstacle name must be an identifier (letters, digits, _; at most 64), got {obstacle.name!r}")
     if obstacle.type not in OBSTACLE_TYPES:
         out.error(obstacle.where("type"), f"unknown obstacle type {obstacle.type!r}; {one_of(str(obstacle.type), OBSTACLE_TYPES)}")
     _sized(out, obstacle, "position", obstacle.position, 3, "obstacle position (x, y, z)")

@@ -58,6 +58,9 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
     """
     filename = os.fspath(path)
     try:
+        size = Path(filename).stat().st_size
+        if size > MAX_BYTES:
+            raise SpecError(f"the file has {size / 1e6:.1f} MB; a spec is text of at most {MAX_BYTES // 1_000_000} MB", Location(filename, 1, 1))
         data = Path(filename).read_bytes()
     except OSError as exc:
         raise SpecError(f"cannot read spec file: {exc.strerror or exc}", Location(filename)) from None
@@ -83,6 +86,8 @@ def loads_spec(text: str | bytes, filename: str = "<string>") -> Spec:
 
 # Upper bound on a document's values with aliases expanded (a spec has a few hundred).
 MAX_NODES = 100_000
+# Upper bound on a spec file's size (the shipped ones have about 2 kB).
+MAX_BYTES = 1_000_000
 # Upper bound on nesting (a spec needs about 5 levels).
 MAX_DEPTH = 50
 _OPENING = (yaml.BlockMappingStartToken, yaml.BlockSequenceStartToken, yaml.FlowMappingStartToken, yaml.FlowSequenceStartToken)
@@ -171,7 +176,9 @@ class _Loader:
         except yaml.YAMLError as exc:
             self.error(Location(self.filename), f"YAML syntax error: {exc}")
         else:
-            if root is not None and self._expands_too_far(root):
+            # Merge keys are expanded in place by the loader (aliases elsewhere are not):
+            # only then can a small file grow without bound.
+            if root is not None and "<<" in text and self._expands_too_far(root):
                 self.error(
                     self.loc(root),
                     f"the YAML expands to more than {MAX_NODES} values through anchors, aliases and merge keys; write the spec out",
@@ -343,7 +350,7 @@ class _Loader:
             node = entries["name"][1]
             name = self.string(node, "spec name") or ""
             if name and not check.IDENTIFIER.match(name):
-                self.error(node, f"spec name must be an identifier (letters, digits, _), got {name!r}")
+                self.error(node, f"spec name must be an identifier (letters, digits, _; at most 64), got {name!r}")
         robot = self._robot(entries["robot"][1]) if "robot" in entries else RobotSpec()
         controller = self._controller(entries["controller"][1]) if "controller" in entries else ControllerSpec()
         limits = self._limits(entries["limits"][1]) if "limits" in entries else LimitsSpec()

@@ -82,6 +82,11 @@ class OrientationTask(_OrientationPart, _FrameTask):
 
     def compute_value(self) -> ca.SX:
         target = self.spec.target if self.spec.target not in (None, "initial") else None
+        if target is not None and len(target) != 3:
+            raise self.error(
+                f"'target' of orientation task '{self.spec.name}' is a rotation vector: 3 values (rx ry rz), got {len(target)}",
+                "target",
+            )
         return self._reference(target)
 
     def compute_jacobian(self, value: ca.SX) -> ca.SX:

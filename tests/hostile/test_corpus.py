@@ -46,22 +46,7 @@ GUARD = 3.0
 PROGRESS = re.compile(r"^taskdsl: (?!error)")
 HEADER = re.compile(r"^# class: (?P<cls>\w+); expect: (?P<expect>.*)$")
 
-KNOWN_BUGS = {
-    "nest_deep_flow_sequence": "spec/load.py _compose: yaml.compose recurses per nesting level; 3000 nested [ ] "
-    "raise RecursionError (traceback) instead of a located 'nested too deeply' error",
-    "nest_deep_flow_mapping": "spec/load.py _compose: yaml.compose recurses per nesting level; 3000 nested { } "
-    "raise RecursionError (traceback) instead of a located error",
-    "nest_deep_expression_parens": "tasks/expression.py _Parser is recursive descent without a depth limit; "
-    "3000 nested parentheses raise RecursionError (traceback) instead of a located SpecError",
-    "nest_deep_expression_minus": "tasks/expression.py _Parser._factor recurses once per unary '-'; 3000 of them "
-    "raise RecursionError (traceback) instead of a located SpecError",
-    "num_priority_5000_digits": "spec/load.py _Loader.integer: SafeConstructor int() of a 5000-digit scalar raises "
-    "ValueError (Python's 4300-digit limit), which escapes as a traceback",
-    "num_version_5000_digits": "spec/load.py _Loader._spec: the 'taskdsl' version scalar goes through _value(), whose "
-    "int() of 5000 digits raises ValueError (traceback)",
-    "bomb_merge_keys": "spec/load.py _Loader.mapping: SafeConstructor.flatten_mapping expands '<<: [*m, *m]' chains "
-    "in place, doubling per level: 40 levels hang (minutes, ~40 MB/s of memory) instead of an error",
-}
+KNOWN_BUGS: dict[str, str] = {}  # corpus files that fail today (none): strict xfails with the reason
 
 
 def corpus_params() -> list:
@@ -159,6 +144,7 @@ def test_compile_refuses_and_writes_nothing(path, tmp_path):
     fresh = tmp_path / "fresh"
     status, _, _, _ = run_cli(["compile", str(path), "-o", str(fresh)])
     assert status == 2 and not fresh.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
 def test_nothing_was_executed():
@@ -191,19 +177,12 @@ def test_command_line_exit_status_per_class(cls, path, tmp_path):
 GIGANTIC_MB = 20
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=(_Hung, AssertionError),
-    reason="spec/load.py load_spec has no size limit: a 20 MB file is composed by pure-Python PyYAML "
-    "(~24 s here) before the first error is reported; a byte limit checked before decoding would "
-    "refuse it at once",
-)
 def test_gigantic_file_is_refused_quickly(tmp_path):
     path = tmp_path / "gigantic.yaml"
     with path.open("w") as f:
         f.write("taskdsl: 1\nname: gigantic\ntasks:\n  - {name: a, type: joint_position, target: 0}\nbogus: [")
         chunk = "0, " * 100_000
-        for _ in range(GIGANTIC_MB * 1_000_000 // len(chunk)):
+        while f.tell() < GIGANTIC_MB * 1_000_000:
             f.write(chunk)
         f.write("0]\n")
     assert path.stat().st_size >= GIGANTIC_MB * 1_000_000
@@ -222,12 +201,6 @@ def test_utf16_file_is_refused(tmp_path):
     assert seconds < TIME_LIMIT
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="spec/check.py accepts identifiers of any length; a 300-character spec name validates, then "
-    "compile fails in casadi's CodeGenerator ('Error opening stream', file name too long) with a "
-    "RuntimeError traceback instead of a located error (exit 1, not 2)",
-)
 def test_overlong_spec_name_is_a_located_error(tmp_path):
     path = tmp_path / "long_name.yaml"
     path.write_text(f"taskdsl: 1\nname: {'a' * 300}\ntasks:\n  - {{name: a, type: joint_position, target: 0}}\n")

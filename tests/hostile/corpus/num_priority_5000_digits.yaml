@@ -1,4 +1,4 @@
-# class: numbers; expect: priority of task 'a' must be a positive integer
+# class: numbers; expect: number too long
 taskdsl: 1
 name: hostile
 tasks:
