@@ -134,12 +134,12 @@ int main(int argc, char **argv) {
             if (!isfinite(v)) {
                 if (nonfinite < 3)
                     fprintf(stderr, "step %ld (kind %ld, hostile %ld): non-finite qdot_v with status %d\n", k, kind, hostile, status);
-                nonfinite++;  /* a known bug with finite but huge inputs: see tests/runtime/test_edge_cases.py */
+                nonfinite++;  /* finite but huge inputs once gave NaN with status 0 (fixed; counted apart) */
                 break;
             }
             else if (status == -1 && v != 0.0) what = "status -1 with a non-zero qdot_v";
             else if (status >= 0 && out.qdot_lower[j] > out.qdot_upper[j] && kind >= 9) {
-                crossed++;  /* after a hostile step (negative runtime limits): see tests/runtime/test_edge_cases.py */
+                crossed++;  /* negative runtime limits once crossed the bounds (fixed; counted apart) */
                 break;
             } else if (status >= 0 && out.qdot_lower[j] > out.qdot_upper[j])
                 what = "crossed joint bounds";

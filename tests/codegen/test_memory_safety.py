@@ -5,11 +5,19 @@ inputs: NaN, inf, 1e300, negative stiffness) through the generated step, destroy
 re-creating the workspace on the way. It is built from the compiled output folder with the
 sources of the manifest's ``example_build`` (the harness replaces ``example_main.c``):
 
-* with ``-g -O1 -fsanitize=address,undefined -fno-omit-frame-pointer
-  -fno-sanitize-recover=all`` and run for :data:`STEPS` steps (LeakSanitizer included);
-* with ``-g -O1`` and run under ``valgrind --error-exitcode=1 --leak-check=full`` for
-  :data:`VALGRIND_STEPS` steps (valgrind runs the step ~50x slower; the full 10 000 steps run
-  for one spec, fewer for the others, to keep the test near a minute on a loaded machine).
+* with ``-g -O0 -fsanitize=address,undefined -fno-omit-frame-pointer
+  -fno-sanitize-recover=all`` and run for :data:`STEPS` (10 000) steps, LeakSanitizer
+  included (ASAN_OPTIONS/UBSAN_OPTIONS exitcode=99, so that a sanitizer report cannot pass
+  for the harness's own exit status 1);
+* with ``-g -O1`` and run under ``valgrind --error-exitcode=99 --leak-check=full
+  --track-origins=yes`` for :data:`VALGRIND_STEPS` steps: the full 10 000 for Table II,
+  :data:`DEFAULT_VALGRIND_STEPS` (2 000) for the others, because valgrind runs the step
+  ~50x slower and the test should stay near a minute on a loaded 2-core machine.
+
+The ``asan_works`` fixture first checks that gcc's ASan, LeakSanitizer and UBSan catch a
+planted heap overflow, leak and signed overflow here (Debian's gcc-12 brings libasan8,
+liblsan0 and libubsan1; nothing else to install). The valgrind tests are skipped where
+valgrind is missing (``apt-get install valgrind``).
 
 The specs: the shipped Table II and Table III, and two built here: an expression task
 undefined on part of the space (``sqrt``, ``log``: the status -2 paths) and the three_link
@@ -136,6 +144,7 @@ def report(result: subprocess.CompletedProcess) -> dict:
 def check_report(data: dict, steps: int) -> None:
     assert data["steps"] == steps
     assert data["violations"] == 0, data
+    assert data["nonfinite_qdot"] == 0 and data["crossed_bounds"] == 0, data  # the two former bugs
     assert data["ok"] > 0 and data["nonfinite_input"] > 0, data  # both the solve and the -1 path ran
 
 

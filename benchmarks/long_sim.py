@@ -1,0 +1,295 @@
+"""Long simulations: ``python benchmarks/long_sim.py [--duration 120]``.
+
+Two scenes, each run for ``--duration`` simulated seconds (default 120) in one MuJoCo run:
+
+* **Table II, repeated contact and release**: the shipped spec with its wall. Every
+  :data:`CYCLE` seconds the reach target goes into the wall (0.8, 0, 0.3) m with the force
+  task's window at its spec value (5-10 N), for :data:`CONTACT` s; then out in front of it,
+  :data:`RELEASE_TARGET`, with the force window opened to [-1000, 10] N (nothing forces
+  contact) until the cycle ends. The schedule sets the runtime parameters ``reach.min/max``
+  and ``contact_force.min`` between steps, through a wrapper around the compiled controller
+  (:class:`ScheduledController`: ``simulate`` calls ``step(q, q_v)`` once per period).
+* **Table III, cup holding with random pushes**: the shipped spec, its own push replaced by
+  :func:`random_pushes` (seeded): forces of 8-25 N on link7 in random horizontal (and some
+  vertical) directions, 0.3-2 s long, 0.5-3 s apart.
+
+Checks, written to ``benchmarks/results/long_sim.json`` with the measured values:
+
+* no NaN or inf anywhere in the log (q, qdot, q_v, qdot_v, torques, wrenches) and the run
+  completed (no SimulationError);
+* no hard-limit violation: q_v inside the position limits (1e-9 rad); |qdot_v| at most the
+  velocity limit (1e-9); the static torque K (q_v[k+1] - q[k]) within the torque limit by
+  at most one control step at the velocity limit (K v T: the window is taken at the measured
+  q, which moves during the period) -- this is "no drift of q_v away from q beyond the
+  torque limit";
+* every step's status is 0 (the count of others is reported; DAQP's widened retries too);
+* Table II: in the last second of every contact phase the measured contact force fx is
+  within the force task's window (5-10 N, 1 N of margin), and in the last second of every
+  release phase it is below 0.5 N (the tool is off the wall);
+* memory flat: resident set size sampled every simulated second; after the first 10 %
+  (imports, log allocation, warm-up) it grows by at most :data:`RSS_GROWTH_LIMIT_MB`. The
+  first run of a process grows linearly by ~30 B per step: the first touch of the log's
+  zero-initialised arrays and of fresh heap. The Table II run is therefore repeated in the
+  same process, where it must grow by at most :data:`REPEAT_RSS_GROWTH_LIMIT_MB` (measured: 0).
+
+``tests/sim/test_long_run.py`` runs the same checks for 20 s in CI.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import dataclasses  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from taskdsl import pipeline  # noqa: E402
+from taskdsl.sim.run import simulate  # noqa: E402
+from taskdsl.spec.types import DisturbanceSpec  # noqa: E402
+
+SPECS = ROOT / "specs"
+BUILD = ROOT / "benchmarks" / "build" / "long_sim"
+RESULT = ROOT / "benchmarks" / "results" / "long_sim.json"
+
+CYCLE = 12.0  # s: one contact + release cycle of the Table II scene
+CONTACT = 8.0  # s of each cycle with the target inside the wall
+CONTACT_TARGET = (0.8, 0.0, 0.3)  # m, the spec's reach target (inside the wall)
+RELEASE_TARGET = (0.52, 0.1, 0.45)  # m, 0.13 m in front of the wall face (x = 0.65 m)
+RELEASE_FORCE_MIN = -1000.0  # N: the force window while released (no contact required)
+RSS_GROWTH_LIMIT_MB = 8.0  # first run in a process (first touch of the log's pages included)
+REPEAT_RSS_GROWTH_LIMIT_MB = 1.0  # the same run again in the same process
+SAMPLE_EVERY = 1.0  # s of simulated time between RSS samples
+
+
+def rss_kb() -> int:
+    """Current resident set size of this process, kB (from /proc/self/statm)."""
+    with open("/proc/self/statm") as f:
+        pages = int(f.read().split()[1])
+    return pages * (os.sysconf("SC_PAGE_SIZE") // 1024)
+
+
+class ScheduledController:
+    """A compiled controller whose runtime parameters follow a schedule of the step time.
+
+    ``schedule(t, controller)`` runs before every step (t = k T); it may call
+    ``controller.set_parameter``. The wrapper also samples the RSS every
+    :data:`SAMPLE_EVERY` simulated seconds. Everything else is the wrapped controller's.
+    """
+
+    def __init__(self, controller, schedule=None):
+        self._controller = controller
+        self._schedule = schedule
+        self._k = 0
+        self._sample_steps = max(1, int(round(SAMPLE_EVERY * controller.rate)))
+        self.rss: list[tuple[float, int]] = []
+
+    def __getattr__(self, name):
+        return getattr(self._controller, name)
+
+    def reset(self, q0) -> None:
+        self._k = 0
+        self._controller.reset(q0)
+
+    def step(self, q, q_v):
+        t = self._k / self._controller.rate
+        if self._schedule is not None:
+            self._schedule(t, self._controller)
+        if self._k % self._sample_steps == 0:
+            self.rss.append((t, rss_kb()))
+        self._k += 1
+        return self._controller.step(q, q_v)
+
+
+def contact_schedule(force_min: float):
+    """Table II: target into the wall for CONTACT s, out in front of it for the rest of each CYCLE."""
+    state = {"phase": None}
+
+    def schedule(t: float, controller) -> None:
+        phase = "contact" if (t % CYCLE) < CONTACT else "release"
+        if phase == state["phase"]:
+            return
+        state["phase"] = phase
+        target = CONTACT_TARGET if phase == "contact" else RELEASE_TARGET
+        controller.set_parameter("reach.min", target)
+        controller.set_parameter("reach.max", target)
+        controller.set_parameter("contact_force.min", force_min if phase == "contact" else RELEASE_FORCE_MIN)
+
+    return schedule
+
+
+def random_pushes(duration: float, seed: int) -> tuple[DisturbanceSpec, ...]:
+    """Pushes on link7: 8-25 N, mostly horizontal, 0.3-2 s long, 0.5-3 s apart, from t = 1 s."""
+    rng = np.random.default_rng(seed)
+    pushes, t = [], 1.0
+    while True:
+        length = float(rng.uniform(0.3, 2.0))
+        if t + length > duration - 0.5:
+            break
+        angle = rng.uniform(0, 2 * np.pi)
+        magnitude = rng.uniform(8.0, 25.0)
+        vertical = rng.uniform(-0.3, 0.3)
+        force = magnitude * np.array([np.cos(angle), np.sin(angle), vertical]) / np.sqrt(1 + vertical**2)
+        pushes.append(DisturbanceSpec(body="link7", force=tuple(float(v) for v in force), torque=(0.0, 0.0, 0.0),
+                                      start=round(t, 3), end=round(t + length, 3)))
+        t += length + float(rng.uniform(0.5, 3.0))
+    return tuple(pushes)
+
+
+def check_log(log, stiffness: np.ndarray, limits: dict, period: float) -> dict:
+    """The measured figures of one run and whether each check passed."""
+    arrays = log.arrays
+    keys = ("q", "qdot", "q_v", "qdot_v", "tau", "tau_impedance", "wrench_measured", "tool_position")
+    nonfinite = {key: int(np.count_nonzero(~np.isfinite(arrays[key]))) for key in keys if key in arrays}
+    q_v, qdot_v = arrays["q_v"], arrays["qdot_v"]
+    lower, upper = np.asarray(limits["position_lower"]), np.asarray(limits["position_upper"])
+    velocity, torque = np.asarray(limits["velocity"]), np.asarray(limits["torque"])
+    position_excess = float(max(np.max(lower - q_v), np.max(q_v - upper), 0.0))
+    velocity_excess = float(max(np.max(np.abs(qdot_v) - velocity), 0.0))
+    static = np.abs(arrays["tau_impedance"])
+    torque_excess = float(max(np.max(static - torque), 0.0))
+    torque_allowance = float(np.max(stiffness * velocity * period))
+    status = np.asarray(arrays["status"])
+    level_status = np.asarray(arrays.get("level_status", np.zeros((len(status), 0))))
+    figures = {
+        "rows": len(log),
+        "completed": bool(log.meta.get("completed")),
+        "error": log.meta.get("error"),
+        "nonfinite_values": nonfinite,
+        "position_limit_excess_rad": position_excess,
+        "velocity_limit_excess_rad_s": velocity_excess,
+        "max_static_torque_over_limit": float(np.max(static / torque)),
+        "static_torque_excess_nm": torque_excess,
+        "static_torque_allowance_nm": torque_allowance,
+        "max_abs_q_v_minus_q_rad": float(np.max(np.abs(q_v - arrays["q"]))),
+        "steps_status_nonzero": int(np.count_nonzero(status)),
+        "status_values": sorted(int(v) for v in np.unique(status)),
+        "steps_with_retried_level": int(np.count_nonzero((level_status > 10).any(axis=1))) if level_status.size else 0,
+    }
+    figures["checks"] = {
+        "completed": figures["completed"],
+        "no_nan": not any(nonfinite.values()),
+        "position_limits": position_excess <= 1e-9,
+        "velocity_limits": velocity_excess <= 1e-9,
+        "torque_window": torque_excess <= torque_allowance,
+        "status_ok": figures["steps_status_nonzero"] == 0,
+    }
+    return figures
+
+
+def rss_figures(samples: list[tuple[float, int]], duration: float) -> dict:
+    settled = [kb for t, kb in samples if t >= 0.1 * duration]
+    growth = (settled[-1] - settled[0]) / 1024 if len(settled) >= 2 else 0.0
+    return {
+        "rss_samples_kb": [[round(t, 3), kb] for t, kb in samples],
+        "rss_growth_after_10_percent_mb": round(growth, 3),
+        "rss_flat": growth <= RSS_GROWTH_LIMIT_MB,
+    }
+
+
+def _run(spec, schedule, duration: float, build: Path, out_dir: Path | None) -> dict:
+    controller = pipeline.compile(spec, build)
+    robot, _ = pipeline.bind(spec)
+    wrapped = ScheduledController(controller, schedule)
+    start = time.perf_counter()
+    result = simulate(spec, wrapped, robot, duration=duration, out_dir=out_dir, progress=False)
+    wall = time.perf_counter() - start
+    meta = result.log.meta
+    figures = check_log(result.log, np.asarray(meta["stiffness"]), meta["limits"], 1.0 / controller.rate)
+    figures.update(rss_figures(wrapped.rss, duration))
+    figures["checks"]["rss_flat"] = figures.pop("rss_flat")
+    figures.update({"duration_s": duration, "wall_time_s": round(wall, 2), "realtime_factor": round(duration / wall, 2)})
+    return figures, result.log
+
+
+def contact_figures(log, force_min: float, force_max: float) -> dict:
+    """Per cycle: the contact force at the end of the contact phase and at the end of the release."""
+    t, fx = log.t, log["wrench_measured"][:, 0]
+    cycles = []
+    for start in np.arange(0.0, t[-1], CYCLE):
+        contact_end = (t >= start + CONTACT - 1.0) & (t < start + CONTACT)  # the last second of contact
+        release_end = (t >= start + CYCLE - 1.0) & (t < start + CYCLE)
+        if not contact_end.any():
+            break
+        cycle = {"start_s": float(start), "fx_end_of_contact_N": [round(float(np.min(fx[contact_end])), 3), round(float(np.max(fx[contact_end])), 3)]}
+        if release_end.any() and t[-1] >= start + CYCLE - 0.01:
+            cycle["max_abs_fx_end_of_release_N"] = round(float(np.max(np.abs(fx[release_end]))), 3)
+        cycles.append(cycle)
+    pressed = all(force_min - 1.0 <= c["fx_end_of_contact_N"][0] and c["fx_end_of_contact_N"][1] <= force_max + 1.0 for c in cycles)
+    released = all(c.get("max_abs_fx_end_of_release_N", 0.0) < 0.5 for c in cycles)
+    return {"cycles": cycles, "pressed_in_every_contact_phase": pressed, "released_in_every_release_phase": released}
+
+
+def table2_contact_cycles(duration: float, build: Path = BUILD, out_dir: Path | None = None) -> dict:
+    spec = pipeline.load(SPECS / "table2_point_to_point.yaml")
+    force = spec.tasks[0]
+    figures, log = _run(spec, contact_schedule(force.min[0]), duration, build / "table2", out_dir)
+    contact = contact_figures(log, force.min[0], force.max[0])
+    figures["checks"]["pressed_in_every_contact_phase"] = contact.pop("pressed_in_every_contact_phase")
+    figures["checks"]["released_in_every_release_phase"] = contact.pop("released_in_every_release_phase")
+    figures["contact_cycles"] = contact["cycles"]
+    return figures
+
+
+def cup_holding_pushes(duration: float, seed: int = 7, build: Path = BUILD, out_dir: Path | None = None) -> dict:
+    spec = pipeline.load(SPECS / "table3_cup_holding.yaml")
+    pushes = random_pushes(duration, seed)
+    spec = dataclasses.replace(spec, scene=dataclasses.replace(spec.scene, disturbances=pushes, duration=duration))
+    figures, _ = _run(spec, None, duration, build / "table3", out_dir)
+    figures["pushes"] = len(pushes)
+    figures["push_seed"] = seed
+    return figures
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=120.0, help="simulated seconds per scene (default 120)")
+    parser.add_argument("--seed", type=int, default=7, help="seed of the random pushes (default 7)")
+    parser.add_argument("--out", type=Path, default=RESULT, help=f"result file (default {RESULT.relative_to(ROOT)})")
+    args = parser.parse_args(argv)
+    results = {
+        "generated": "DO NOT EDIT: written by benchmarks/long_sim.py",
+        "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+        "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+                    "load_average": [round(v, 2) for v in os.getloadavg()]},
+        "table2_contact_release": table2_contact_cycles(args.duration),
+        "table3_random_pushes": cup_holding_pushes(args.duration, args.seed),
+    }
+    # The first run of a process grows by ~30 B per step while the log's zero-initialised
+    # arrays and the heap are touched for the first time; the same run again must not grow.
+    repeat = table2_contact_cycles(args.duration)
+    growth = repeat["rss_growth_after_10_percent_mb"]
+    results["table2_repeated_in_the_same_process"] = {
+        "rss_growth_after_10_percent_mb": growth,
+        "rss_samples_kb": repeat["rss_samples_kb"],
+        "checks": {"rss_flat": growth <= REPEAT_RSS_GROWTH_LIMIT_MB, **{k: v for k, v in repeat["checks"].items() if k != "rss_flat"}},
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    scenes = ("table2_contact_release", "table3_random_pushes", "table2_repeated_in_the_same_process")
+    failed = [f"{scene}: {name}" for scene in scenes for name, ok in results[scene]["checks"].items() if not ok]
+    for scene in ("table2_contact_release", "table3_random_pushes"):
+        r = results[scene]
+        print(f"{scene}: {r['duration_s']:g} s in {r['wall_time_s']:g} s wall ({r['realtime_factor']:g}x), "
+              f"status != 0 on {r['steps_status_nonzero']} steps, max K|q_v - q| / tau_max = "
+              f"{r['max_static_torque_over_limit']:.4f}, RSS growth {r['rss_growth_after_10_percent_mb']:.2f} MB")
+    print(f"table2 again in the same process: RSS growth {growth:.2f} MB")
+    print("all checks passed" if not failed else "FAILED: " + ", ".join(failed))
+    print(f"wrote {args.out}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
