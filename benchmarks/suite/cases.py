@@ -63,30 +63,31 @@ def case_prepare(settings: Settings) -> dict:
 
 
 # -- 1. compiled step ------------------------------------------------------------------
-def case_compiled_c(settings: Settings) -> dict:
-    """The compiled step called from C: the harness linked with the shipped library."""
-    states = States.load(TABLE2_STATES)
+def _time_compiled_c(settings: Settings, states_file: Path, what: str) -> tuple[dict, np.ndarray]:
+    """Times the shipped library's step from the C harness over the states in ``states_file``."""
+    states = States.load(states_file)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         exe = step_harness(TABLE2_BUILD, work / "step_harness")
-        report, times, qdot = run_timed(exe, TABLE2_STATES, settings.warmup, settings.c_passes, work, states.count, states.q.shape[1])
+        report, times, qdot = run_timed(exe, states_file, settings.warmup, settings.c_passes, work, states.count, states.q.shape[1])
+    record = {"what": what, "timing": stats_us(times), "failures": report["failures"], "states": states.count,
+              "warmup": settings.warmup, "passes": settings.c_passes}
+    return record, qdot
+
+
+def case_compiled_c(settings: Settings) -> dict:
+    """The compiled step called from C: the harness linked with the shipped library."""
+    record, qdot = _time_compiled_c(settings, TABLE2_STATES,
+                                    "td_table2_point_to_point_step from a C harness (clock_gettime per call), linked with the shipped .so")
     np.save(C_QDOT, qdot)
-    return {"what": "td_table2_point_to_point_step from a C harness (clock_gettime per call), linked with the shipped .so",
-            "timing": stats_us(times), "failures": report["failures"], "states": states.count,
-            "warmup": settings.warmup, "passes": settings.c_passes}
+    return record
 
 
 def case_compiled_c_trajectory(settings: Settings) -> dict:
     """The compiled step from C along a simulated Table II run, states in their order."""
-    states = States.load(TABLE2_TRAJECTORY)
-    with tempfile.TemporaryDirectory() as tmp:
-        work = Path(tmp)
-        exe = step_harness(TABLE2_BUILD, work / "step_harness")
-        report, times, _ = run_timed(exe, TABLE2_TRAJECTORY, settings.warmup, settings.c_passes, work, states.count, states.q.shape[1])
-    return {"what": "td_table2_point_to_point_step from a C harness over the consecutive inputs of a simulated Table II run "
-                    "(each level warm-starts from its previous working set, as in use)",
-            "timing": stats_us(times), "failures": report["failures"], "states": states.count,
-            "warmup": settings.warmup, "passes": settings.c_passes}
+    return _time_compiled_c(settings, TABLE2_TRAJECTORY,
+                            "td_table2_point_to_point_step from a C harness over the consecutive inputs of a simulated Table II run "
+                            "(each level warm-starts from its previous working set, as in use)")[0]
 
 
 def case_compiled_python(settings: Settings) -> dict:
