@@ -26,11 +26,15 @@ Checks, written to ``benchmarks/results/long_sim.json`` with the measured values
 * Table II: in the last second of every contact phase the measured contact force fx is
   within the force task's window (5-10 N, 1 N of margin), and in the last second of every
   release phase it is below 0.5 N (the tool is off the wall);
-* memory flat: resident set size sampled every simulated second; after the first 10 %
-  (imports, log allocation, warm-up) it grows by at most :data:`RSS_GROWTH_LIMIT_MB`. The
-  first run of a process grows linearly by ~30 B per step: the first touch of the log's
-  zero-initialised arrays and of fresh heap. The Table II run is therefore repeated in the
-  same process, where it must grow by at most :data:`REPEAT_RSS_GROWTH_LIMIT_MB` (measured: 0).
+* memory flat, sampled every simulated second after the first 10 % of the run (imports,
+  log allocation, warm-up): the Python heap (tracemalloc: every object and numpy array
+  allocated) grows by at most :data:`PYTHON_HEAP_GROWTH_LIMIT_KB`, and the resident set
+  size by at most :data:`RSS_BYTES_PER_STEP_LIMIT` bytes per step. The resident set may
+  grow a little, linearly: the simulation log is allocated up front, and its
+  zero-initialised arrays (the controller's raw integer outputs, the contact sensor rows)
+  are mapped page by page as rows are written (~72 B per step; 0 when the allocator reuses
+  pages of an earlier run). The compiled step itself allocates nothing
+  (tests/codegen/test_no_allocation.py).
 
 ``tests/sim/test_long_run.py`` runs the same checks for 20 s in CI.
 """
@@ -48,6 +52,7 @@ import json  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
+import tracemalloc  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -69,8 +74,11 @@ CONTACT = 8.0  # s of each cycle with the target inside the wall
 CONTACT_TARGET = (0.8, 0.0, 0.3)  # m, the spec's reach target (inside the wall)
 RELEASE_TARGET = (0.52, 0.1, 0.45)  # m, 0.13 m in front of the wall face (x = 0.65 m)
 RELEASE_FORCE_MIN = -1000.0  # N: the force window while released (no contact required)
-RSS_GROWTH_LIMIT_MB = 8.0  # first run in a process (first touch of the log's pages included)
-REPEAT_RSS_GROWTH_LIMIT_MB = 1.0  # the same run again in the same process
+# Resident memory may grow by the first touch of the log's zero-initialised rows (np.zeros
+# pages are mapped lazily: the raw integer outputs and the contact sensor rows, ~72 B per
+# step today); anything else kept per step would add more than this.
+RSS_BYTES_PER_STEP_LIMIT = 128
+PYTHON_HEAP_GROWTH_LIMIT_KB = 256  # tracemalloc: objects and arrays allocated after the first 10 %
 SAMPLE_EVERY = 1.0  # s of simulated time between RSS samples
 
 
@@ -94,7 +102,8 @@ class ScheduledController:
         self._schedule = schedule
         self._k = 0
         self._sample_steps = max(1, int(round(SAMPLE_EVERY * controller.rate)))
-        self.rss: list[tuple[float, int]] = []
+        self.rss: list[tuple[float, int]] = []  # (t, resident set size in kB)
+        self.heap: list[tuple[float, int]] = []  # (t, Python heap traced by tracemalloc in kB)
 
     def __getattr__(self, name):
         return getattr(self._controller, name)
@@ -109,6 +118,7 @@ class ScheduledController:
             self._schedule(t, self._controller)
         if self._k % self._sample_steps == 0:
             self.rss.append((t, rss_kb()))
+            self.heap.append((t, tracemalloc.get_traced_memory()[0] // 1024 if tracemalloc.is_tracing() else 0))
         self._k += 1
         return self._controller.step(q, q_v)
 
@@ -189,13 +199,23 @@ def check_log(log, stiffness: np.ndarray, limits: dict, period: float) -> dict:
     return figures
 
 
-def rss_figures(samples: list[tuple[float, int]], duration: float) -> dict:
-    settled = [kb for t, kb in samples if t >= 0.1 * duration]
-    growth = (settled[-1] - settled[0]) / 1024 if len(settled) >= 2 else 0.0
+def memory_figures(rss: list[tuple[float, int]], heap: list[tuple[float, int]], duration: float, rate: float) -> dict:
+    """Growth of the resident set and of the Python heap after the first 10 % of the run."""
+    def growth(samples):
+        settled = [(t, kb) for t, kb in samples if t >= 0.1 * duration]
+        return (settled[-1][1] - settled[0][1], settled[-1][0] - settled[0][0]) if len(settled) >= 2 else (0, 0.0)
+
+    rss_kb_grown, span = growth(rss)
+    heap_kb_grown, _ = growth(heap)
+    per_step = 1024 * rss_kb_grown / max(span * rate, 1.0)
     return {
-        "rss_samples_kb": [[round(t, 3), kb] for t, kb in samples],
-        "rss_growth_after_10_percent_mb": round(growth, 3),
-        "rss_flat": growth <= RSS_GROWTH_LIMIT_MB,
+        "rss_samples_kb": [[round(t, 3), kb] for t, kb in rss],
+        "python_heap_samples_kb": [[round(t, 3), kb] for t, kb in heap],
+        "rss_growth_after_10_percent_mb": round(rss_kb_grown / 1024, 3),
+        "rss_growth_bytes_per_step": round(per_step, 1),
+        "python_heap_growth_after_10_percent_kb": heap_kb_grown,
+        "rss_flat": per_step <= RSS_BYTES_PER_STEP_LIMIT,
+        "python_heap_flat": heap_kb_grown <= PYTHON_HEAP_GROWTH_LIMIT_KB,
     }
 
 
@@ -203,14 +223,20 @@ def _run(spec, schedule, duration: float, build: Path, out_dir: Path | None) -> 
     controller = pipeline.compile(spec, build)
     robot, _ = pipeline.bind(spec)
     wrapped = ScheduledController(controller, schedule)
+    tracemalloc.start()
     start = time.perf_counter()
-    result = simulate(spec, wrapped, robot, duration=duration, out_dir=out_dir, progress=False)
-    wall = time.perf_counter() - start
+    try:
+        result = simulate(spec, wrapped, robot, duration=duration, out_dir=out_dir, progress=False)
+    finally:
+        wall = time.perf_counter() - start
+        tracemalloc.stop()
     meta = result.log.meta
     figures = check_log(result.log, np.asarray(meta["stiffness"]), meta["limits"], 1.0 / controller.rate)
-    figures.update(rss_figures(wrapped.rss, duration))
+    figures.update(memory_figures(wrapped.rss, wrapped.heap, duration, controller.rate))
     figures["checks"]["rss_flat"] = figures.pop("rss_flat")
-    figures.update({"duration_s": duration, "wall_time_s": round(wall, 2), "realtime_factor": round(duration / wall, 2)})
+    figures["checks"]["python_heap_flat"] = figures.pop("python_heap_flat")
+    figures.update({"duration_s": duration, "wall_time_s": round(wall, 2), "realtime_factor": round(duration / wall, 2),
+                    "note": "wall time under tracemalloc, about 3x slower than an untraced run"})
     return figures, result.log
 
 
@@ -267,25 +293,16 @@ def main(argv: list[str] | None = None) -> int:
         "table2_contact_release": table2_contact_cycles(args.duration),
         "table3_random_pushes": cup_holding_pushes(args.duration, args.seed),
     }
-    # The first run of a process grows by ~30 B per step while the log's zero-initialised
-    # arrays and the heap are touched for the first time; the same run again must not grow.
-    repeat = table2_contact_cycles(args.duration)
-    growth = repeat["rss_growth_after_10_percent_mb"]
-    results["table2_repeated_in_the_same_process"] = {
-        "rss_growth_after_10_percent_mb": growth,
-        "rss_samples_kb": repeat["rss_samples_kb"],
-        "checks": {"rss_flat": growth <= REPEAT_RSS_GROWTH_LIMIT_MB, **{k: v for k, v in repeat["checks"].items() if k != "rss_flat"}},
-    }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2) + "\n")
-    scenes = ("table2_contact_release", "table3_random_pushes", "table2_repeated_in_the_same_process")
+    scenes = ("table2_contact_release", "table3_random_pushes")
     failed = [f"{scene}: {name}" for scene in scenes for name, ok in results[scene]["checks"].items() if not ok]
     for scene in ("table2_contact_release", "table3_random_pushes"):
         r = results[scene]
         print(f"{scene}: {r['duration_s']:g} s in {r['wall_time_s']:g} s wall ({r['realtime_factor']:g}x), "
               f"status != 0 on {r['steps_status_nonzero']} steps, max K|q_v - q| / tau_max = "
-              f"{r['max_static_torque_over_limit']:.4f}, RSS growth {r['rss_growth_after_10_percent_mb']:.2f} MB")
-    print(f"table2 again in the same process: RSS growth {growth:.2f} MB")
+              f"{r['max_static_torque_over_limit']:.4f}, RSS growth {r['rss_growth_bytes_per_step']:.0f} B/step, "
+              f"Python heap growth {r['python_heap_growth_after_10_percent_kb']} kB")
     print("all checks passed" if not failed else "FAILED: " + ", ".join(failed))
     print(f"wrote {args.out}")
     return 1 if failed else 0
