@@ -20,7 +20,7 @@ import jinja2
 import numpy as np
 
 from taskdsl import __version__
-from taskdsl.levels import Hierarchy
+from taskdsl.levels import SHIFT_TOL, Hierarchy
 from taskdsl.resources import codegen_dir
 
 
@@ -159,6 +159,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "levels_alloc": max(len(hierarchy.levels), 1),
         "tasks": hierarchy.tasks,
         "period": repr(hierarchy.period),
+        "shift_tol": repr(SHIFT_TOL),
         "defaults": _c_list(hierarchy.parameters.defaults()),
         "weights": _c_list(weights),
         "sz_arg": problem.sz_arg(), "sz_res": problem.sz_res(), "sz_iw": problem.sz_iw(), "sz_w": problem.sz_w(),

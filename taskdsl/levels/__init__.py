@@ -6,10 +6,11 @@ from taskdsl.levels.hierarchy import (
     PROBLEM_INPUTS,
     PROBLEM_OUTPUTS,
     RHO_MIN,
+    SHIFT_TOL,
     Hierarchy,
     LevelLayout,
     TaskLayout,
     lower_hierarchy,
 )
 
-__all__ = ["STRATEGIES", "Strategy", "register", "PROBLEM_INPUTS", "PROBLEM_OUTPUTS", "RHO_MIN", "Hierarchy", "LevelLayout", "TaskLayout", "joint_velocity_bounds", "lower_hierarchy"]
+__all__ = ["STRATEGIES", "Strategy", "register", "PROBLEM_INPUTS", "PROBLEM_OUTPUTS", "RHO_MIN", "SHIFT_TOL", "Hierarchy", "LevelLayout", "TaskLayout", "joint_velocity_bounds", "lower_hierarchy"]

@@ -29,6 +29,9 @@ from taskdsl.tasks import ParameterTable, TaskRows, bind_tasks, make_context
 
 # The QP needs a strictly convex cost; rho = 0 (the paper's Fig. 5) runs as this value.
 RHO_MIN = 1e-6
+# Hard rows of solved levels are widened by this (relative) amount against round-off; the C
+# templates are rendered with it and the Python references use it, so both agree.
+SHIFT_TOL = 2e-9
 # Default acceleration limit when neither the spec nor the model gives one (rad/s^2).
 DEFAULT_ACCELERATION = 100.0
 

@@ -18,9 +18,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from taskdsl.levels import Hierarchy
+from taskdsl.levels import SHIFT_TOL, Hierarchy
 
-SHIFT_TOL = 2e-9  # as in the generated C
 METHODS = ("qpoases", "ipopt")
 
 

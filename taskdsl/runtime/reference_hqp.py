@@ -19,10 +19,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from taskdsl.levels import Hierarchy
+from taskdsl.levels import SHIFT_TOL, Hierarchy
 from taskdsl.runtime.reference import ReferenceResult
 
-SHIFT_TOL = 2e-9  # as in the generated C
 SATISFIED_TOL = 1e-8  # as in the generated C
 
 
