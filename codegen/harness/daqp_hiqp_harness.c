@@ -18,6 +18,8 @@
 #include <string.h>
 #include <time.h>
 
+#include "harness_io.h"
+
 #include "api.h"
 #include "types.h"
 
@@ -95,16 +97,8 @@ int main(int argc, char **argv) {
             if (pass == 0) memcpy(x_out + k * n, x, sizeof(double) * (size_t)n);
         }
     }
-    if (argc > 4 && strcmp(argv[4], "-") != 0) {
-        f = fopen(argv[4], "wb");
-        if (!f || fwrite(times, sizeof(double), (size_t)calls, f) != (size_t)calls) { fprintf(stderr, "cannot write %s\n", argv[4]); return 2; }
-        fclose(f);
-    }
-    if (argc > 5) {
-        f = fopen(argv[5], "wb");
-        if (!f || fwrite(x_out, sizeof(double), (size_t)(count * n), f) != (size_t)(count * n)) { fprintf(stderr, "cannot write %s\n", argv[5]); return 2; }
-        fclose(f);
-    }
+    if (argc > 4 && write_doubles(argv[4], times, (size_t)calls)) return 2;
+    if (argc > 5 && write_doubles(argv[5], x_out, (size_t)(count * n))) return 2;
     printf("{\"calls\": %ld, \"failures\": %ld}\n", calls, failures);
     free(bp64); free(break_points); free(sense); free(data); free(times); free(x_out); free(x); free(lam);
     return 0;

@@ -26,6 +26,8 @@
 #include <string.h>
 #include <time.h>
 
+#include "harness_io.h"
+
 #include TD_HEADER
 
 #define TD_CAT_(a, b) a##b
@@ -150,16 +152,8 @@ int main(int argc, char **argv) {
     rss_end = peak_rss_kb();
     TD_FN(_destroy)(ws);
 
-    if (argc > 4 && strcmp(argv[4], "-") != 0) {
-        f = fopen(argv[4], "wb");
-        if (!f || fwrite(times, sizeof(double), (size_t)calls, f) != (size_t)calls) { fprintf(stderr, "cannot write %s\n", argv[4]); return 2; }
-        fclose(f);
-    }
-    if (argc > 5) {
-        f = fopen(argv[5], "wb");
-        if (!f || fwrite(qdot_out, sizeof(double), (size_t)(count * n), f) != (size_t)(count * n)) { fprintf(stderr, "cannot write %s\n", argv[5]); return 2; }
-        fclose(f);
-    }
+    if (argc > 4 && write_doubles(argv[4], times, (size_t)calls)) return 2;
+    if (argc > 5 && write_doubles(argv[5], qdot_out, (size_t)(count * n))) return 2;
     printf("{\"calls\": %ld, \"failures\": %ld, \"peak_rss_kb_start\": %ld, \"peak_rss_kb_created\": %ld, "
            "\"peak_rss_kb_end\": %ld",
            calls, failures, rss_start, rss_created, rss_end);
