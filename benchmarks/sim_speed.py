@@ -2,9 +2,10 @@
 
 Compiles ``specs/table2_point_to_point.yaml`` (reusing an unchanged build), simulates its
 10 s scene headless a few times and reports the real-time ratio (simulated seconds per wall
-second; the goal is at least 20). It also splits the time of one control step into the
-compiled controller's ``step`` call (replayed on the logged states), MuJoCo's physics
-(two 1 ms steps) and the rest of the runner loop, and writes everything to
+second; the goal is at least 20). For scale it also times, each alone from Python, the
+compiled controller's bare C call (replayed on the logged states) and MuJoCo's physics of
+one control period (two 1 ms steps); in the run both are called from the C loop
+(``sim/impedance_loop.c``), which adds next to nothing. Everything goes to
 ``benchmarks/results/sim_speed.json``.
 """
 
@@ -88,7 +89,14 @@ def main(argv: list[str] | None = None) -> int:
     # Split one control step: the controller replayed on logged states, and the physics.
     q, q_v = log["q"], log["q_v"]
     controller.reset(q[0])
-    ctrl_s = _per_call(lambda i: controller.step(q[i % steps], q_v[i % steps]), min(steps, 2000))
+    q_in, q_v_in, call = controller._q, controller._q_v, controller._call  # the bound C call
+
+    def bare_step(i: int) -> None:
+        q_in[:] = q[i % steps]
+        q_v_in[:] = q_v[i % steps]
+        call()
+
+    ctrl_s = _per_call(bare_step, min(steps, 2000))
     scene = build_scene(spec, robot, control_rate=controller.rate)
     model = scene.model
     data = mujoco.MjData(model)
@@ -107,9 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         "control_steps": steps,
         "per_step_us": {
             "total": step_s * 1e6,
-            "controller_step_call": ctrl_s * 1e6,
-            "physics": physics_s * 1e6,
-            "runner_rest": max(0.0, step_s - ctrl_s - physics_s) * 1e6,
+            "controller_c_call_alone": ctrl_s * 1e6,
+            "physics_alone": physics_s * 1e6,
         },
         "completed": bool(log.meta.get("completed")),
         "machine": {
@@ -134,8 +141,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     print(
         f"best: {best:.1f}x real time (goal >= {GOAL:g}x: {'met' if best >= GOAL else 'NOT met'}); per control step "
-        f"{per['total']:.0f} us = controller step {per['controller_step_call']:.0f} us + physics "
-        f"{per['physics']:.0f} us + runner {per['runner_rest']:.0f} us"
+        f"{per['total']:.0f} us (timed alone from Python: controller C step {per['controller_c_call_alone']:.0f} us, "
+        f"physics {per['physics_alone']:.0f} us)"
     )
     load = record["machine"]["load_average_1min"]
     if load is not None and load > 1.5:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from taskdsl.codegen import build_library, c_prefix, emit_sources, spec_digest
-from taskdsl.errors import SpecError, TaskdslError
+from taskdsl.errors import TaskdslError
 from taskdsl.levels import Hierarchy, lower_hierarchy
 from taskdsl.model import Robot, SymbolicKinematics, load_robot, symbolic_kinematics
 from taskdsl.runtime import Controller

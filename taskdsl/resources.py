@@ -6,7 +6,12 @@ and are installed as data inside the package (see ``pyproject.toml``).
 
 from __future__ import annotations
 
+import fcntl
 import importlib.util
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 
@@ -40,7 +45,30 @@ def _data_package(name: str) -> Path:
 
 def cache_dir() -> Path:
     """Per-user cache of build products that outlive one compile ($TASKDSL_CACHE overrides)."""
-    import os
+    root = os.environ.get("TASKDSL_CACHE")
+    return Path(root).expanduser() if root else Path.home() / ".cache" / "taskdsl"
 
-    root = os.environ.get("TASKDSL_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "taskdsl")
-    return Path(root)
+
+def build_once(final: Path, build: Callable[[Path], None]) -> None:
+    """Fill ``final`` (a folder) with ``build(tmp)`` unless it exists; safe against races."""
+    if final.is_dir():
+        return
+    final.parent.mkdir(parents=True, exist_ok=True)
+    with open(final.parent / f".{final.name}.lock", "w") as lock:
+        # A second process (CI beside a user) waits here instead of compiling the same thing
+        # on the same two cores; the rename below still guards file systems without flock.
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if final.is_dir():
+            return
+        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+        try:
+            build(tmp)
+            try:
+                # rename(2) of a folder onto an existing non-empty folder fails: if another
+                # process finished first, keep its copy (same inputs, same content).
+                os.rename(tmp, final)
+            except OSError:
+                if not final.is_dir():
+                    raise
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)

@@ -92,7 +92,6 @@ def case_compiled_c_trajectory(settings: Settings) -> dict:
 
 def case_compiled_python(settings: Settings) -> dict:
     """``Controller.step`` from Python, with a breakdown of where the overhead goes."""
-    import ctypes
 
     controller = _controller()
     states = States.load(TABLE2_STATES)
@@ -357,7 +356,8 @@ def _phase_times(events: list[tuple[float, str]], end: float) -> dict:
 def case_compile(settings: Settings) -> dict:
     """Compile time of the Table II spec to a built library; the bridge build apart."""
     from taskdsl import pipeline
-    from taskdsl.model.bridge import bridge_key, cache_root
+    from taskdsl.model.bridge import bridge_key
+    from taskdsl.resources import cache_dir
 
     record: dict = {"what": "taskdsl.compile(spec, fresh folder, force=True) in a warm process; phases from the progress callback"}
     runs = []
@@ -379,7 +379,7 @@ def case_compile(settings: Settings) -> dict:
         record["cli_cold_process_s"] = time.perf_counter() - t0 if proc.returncode == 0 else None
         if proc.returncode != 0:
             record["cli_error"] = proc.stderr[-1000:]
-    log = cache_root() / f"bridge-{bridge_key()}" / "build.log"
+    log = cache_dir() / f"bridge-{bridge_key()}" / "build.log"
     if log.exists():
         line = next((ln for ln in log.read_text().splitlines() if ln.startswith("built in")), None)
         record["bridge_build_first_run_s"] = float(line.split()[2]) if line else None

@@ -6,11 +6,10 @@ import hashlib
 import os
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 
 from taskdsl.errors import CompileError, ToolchainError
-from taskdsl.resources import cache_dir, codegen_dir
+from taskdsl.resources import build_once, cache_dir, codegen_dir
 
 CFLAGS = ("-O3", "-fPIC", "-std=c99", "-D_POSIX_C_SOURCE=200112L")
 
@@ -23,7 +22,8 @@ def compiler() -> str:
     raise ToolchainError("no C compiler found; install one (Debian/Ubuntu: apt-get install gcc) or set CC")
 
 
-def _run(command: list[str], cwd: Path) -> None:
+def run_compiler(command: list[str], cwd: Path) -> None:
+    """Run a compiler command in ``cwd``; its error output becomes a CompileError."""
     result = subprocess.run(command, cwd=cwd, capture_output=True, text=True)
     if result.returncode != 0:
         raise CompileError(f"C build failed in {cwd}:\n$ {' '.join(command)}\n{result.stderr[-4000:]}")
@@ -36,32 +36,25 @@ def daqp_library() -> Path:
     digest = hashlib.sha256(" ".join((cc, *CFLAGS)).encode())
     for path in sorted(source.rglob("*.[ch]")):
         digest.update(path.read_bytes())
-    target = cache_dir() / f"daqp-{digest.hexdigest()[:16]}" / "libdaqp.a"
-    if target.exists():
-        return target
-    target.parent.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent.parent) as scratch:
-        work = Path(scratch)
+    final = cache_dir() / f"daqp-{digest.hexdigest()[:16]}"
+
+    def build(work: Path) -> None:
         objects = []
         for c_file in sorted((source / "src").glob("*.c")):
             obj = work / (c_file.stem + ".o")
-            _run([cc, *CFLAGS, "-I", str(source / "include"), "-c", str(c_file), "-o", str(obj)], work)
+            run_compiler([cc, *CFLAGS, "-I", str(source / "include"), "-c", str(c_file), "-o", str(obj)], work)
             objects.append(str(obj))
-        _run(["ar", "rcs", str(work / "libdaqp.a"), *objects], work)
-        final = work / "final"
-        final.mkdir()
-        shutil.move(str(work / "libdaqp.a"), final / "libdaqp.a")
-        try:
-            final.rename(target.parent)
-        except OSError:
-            if not target.exists():  # another process may have won the race
-                raise
-    return target
+        run_compiler(["ar", "rcs", "libdaqp.a", *objects], work)
+        for obj in objects:
+            os.remove(obj)
+
+    build_once(final, build)
+    return final / "libdaqp.a"
 
 
 def build_library(folder: Path, prefix: str, library: str) -> Path:
     """Compiles the generated sources in ``folder`` into the shared library ``library``."""
     cc = compiler()
     daqp = daqp_library()
-    _run([cc, *CFLAGS, "-shared", "-I", ".", "-I", "daqp/include", "-o", library, f"{prefix}.c", f"{prefix}_problem.c", str(daqp), "-lm"], folder)
+    run_compiler([cc, *CFLAGS, "-shared", "-I", ".", "-I", "daqp/include", "-o", library, f"{prefix}.c", f"{prefix}_problem.c", str(daqp), "-lm"], folder)
     return folder / library

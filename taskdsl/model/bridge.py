@@ -22,22 +22,18 @@ The functions (all of q, shape (nq, 1)):
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
-import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import casadi
 import pinocchio as pin
 
 from taskdsl.errors import ToolchainError
-from taskdsl.resources import codegen_dir
+from taskdsl.resources import build_once, cache_dir, codegen_dir
 
 # The flags FACTS.md verified for the pin 4.1 and casadi 3.8 wheels: Pinocchio's headers need
 # the larger Boost.MPL/Fusion limits; the build is dominated by
@@ -58,12 +54,6 @@ LIBS = ("-lpinocchio_default", "-lboost_serialization", "-lcasadi")
 BRIDGE_SOURCE = "pinocchio_bridge.cpp"
 BRIDGE_EXE = "pinocchio_bridge"
 _FUNCTIONS_FORMAT = "1"  # bump when the set or layout of saved functions changes
-
-
-def cache_root() -> Path:
-    """``$TASKDSL_CACHE``, or ``~/.cache/taskdsl``."""
-    env = os.environ.get("TASKDSL_CACHE")
-    return Path(env).expanduser() if env else Path.home() / ".cache" / "taskdsl"
 
 
 def has_pinocchio_casadi() -> bool:
@@ -157,7 +147,7 @@ def ensure_bridge() -> Path:
     Raises:
         ToolchainError: no ``g++``, the pin wheel lacks the casadi headers, or the build failed.
     """
-    final = cache_root() / f"bridge-{bridge_key()}"
+    final = cache_dir() / f"bridge-{bridge_key()}"
     exe = final / BRIDGE_EXE
     if exe.is_file():
         return exe
@@ -190,14 +180,14 @@ def ensure_bridge() -> Path:
             f"built in {time.monotonic() - start:.1f} s\n{proc.stderr}"
         )
 
-    _build_atomically(final, build)
+    build_once(final, build)
     return exe
 
 
 def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Function]:
     exe = ensure_bridge()
     key = hashlib.sha256(f"{digest}\0{exe.parent.name}\0{_FUNCTIONS_FORMAT}".encode()).hexdigest()[:16]
-    final = cache_root() / f"functions-{key}"
+    final = cache_dir() / f"functions-{key}"
 
     def build(tmp: Path) -> None:
         model_bin = tmp / "model.bin"
@@ -210,7 +200,7 @@ def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Fu
             )
         model_bin.unlink()
 
-    _build_atomically(final, build)
+    build_once(final, build)
     names = [f"frame_{i}" for i in range(model.nframes)] + ["gravity", "mass_matrix"]
     try:
         return {name: casadi.Function.load(str(final / f"{name}.casadi")) for name in names}
@@ -218,31 +208,6 @@ def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Fu
         raise ToolchainError(
             f"cannot load the cached robot functions in {final} ({exc}); delete that folder and run again"
         ) from exc
-
-
-def _build_atomically(final: Path, build: Callable[[Path], None]) -> None:
-    """Fill ``final`` (a folder) with ``build(tmp)`` unless it exists; safe against races."""
-    if final.is_dir():
-        return
-    final.parent.mkdir(parents=True, exist_ok=True)
-    with open(final.parent / f".{final.name}.lock", "w") as lock:
-        # A second process (CI beside a user) waits here instead of compiling the same thing
-        # on the same two cores; the rename below still guards file systems without flock.
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if final.is_dir():
-            return
-        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
-        try:
-            build(tmp)
-            try:
-                # rename(2) of a folder onto an existing non-empty folder fails: if another
-                # process finished first, keep its copy (same inputs, same content).
-                os.rename(tmp, final)
-            except OSError:
-                if not final.is_dir():
-                    raise
-        finally:
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def _tail(text: str, lines: int = 30) -> str:

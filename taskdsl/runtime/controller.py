@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import functools
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -115,6 +116,26 @@ class OutputLayout:
 _ROW_FIELDS = ("slack", "sigma", "sigma_lower", "sigma_upper", "velocity_lower", "velocity_upper")
 
 
+@dataclass(frozen=True)
+class NativeStep:
+    """What C code needs to call a controller's ``step`` itself (addresses as ints).
+
+    The buffers are the controller's own: ``qdot_prev`` must be updated from ``out``'s first
+    ``n`` doubles after each call (as :meth:`Controller.step` does), ``params`` is what
+    :attr:`Controller.params` shows. ``out`` holds ``doubles`` doubles (laid out as
+    :attr:`Controller.output_layout` says), then ``ints`` ints from byte ``ints_offset``.
+    """
+
+    function: int
+    workspace: int
+    qdot_prev: int
+    params: int
+    out: int
+    doubles: int
+    ints: int
+    ints_offset: int
+
+
 class Controller:
     """A compiled controller: ``step(q, q_v)`` calls the generated C ``step`` function.
 
@@ -145,7 +166,6 @@ class Controller:
         self._destroy = getattr(self._lib, f"{prefix}_destroy")
         self._destroy.argtypes = [ctypes.c_void_p]
         self._step = getattr(self._lib, f"{prefix}_step")
-        # Plain addresses: cheaper per call than ctypes pointer objects.
         self._step.argtypes = [ctypes.c_void_p] * 6
         self._step.restype = ctypes.c_int
         self._defaults = getattr(self._lib, f"{prefix}_default_parameters")
@@ -160,13 +180,20 @@ class Controller:
         self._layout = self.output_layout = OutputLayout.of(m)
         self._out_doubles = np.frombuffer(self._out, dtype=np.float64, count=self._layout.doubles)
         self._out_ints = np.frombuffer(self._out, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles)
-        self.params = np.zeros(int(m["parameter_count"]))
-        self._defaults(self.params.ctypes.data_as(_DOUBLE_P))
-        self.qdot_prev = np.zeros(self.n)
+        # Inputs live in fixed buffers whose addresses are bound into the call once: asking
+        # numpy for an address, or ctypes converting one, costs microseconds per step.
         self._q, self._q_v, self._qdot = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
-        self._p = np.zeros_like(self.params)
-        self._addresses = tuple(a.ctypes.data for a in (self._q, self._q_v, self._qdot, self._p))
+        self._p = np.zeros(int(m["parameter_count"]))
+        self._defaults(self._p.ctypes.data_as(_DOUBLE_P))
+        self._p_once = np.zeros_like(self._p)  # for a step(..., params) that leaves params alone
+        self._call, self._call_once = self._bound_step(self._p), self._bound_step(self._p_once)
+        self._out_qdot = self._out_doubles[: self.n]
         self._params_by_name = {p["name"]: p for p in m["parameters"]}
+
+    def _bound_step(self, params: np.ndarray):
+        addresses = (self._workspace, self._q.ctypes.data, self._q_v.ctypes.data, self._qdot.ctypes.data,
+                     params.ctypes.data, self._out_address)
+        return functools.partial(self._step, *map(ctypes.c_void_p, addresses))
 
     def __del__(self) -> None:
         workspace = getattr(self, "_workspace", None)
@@ -213,21 +240,52 @@ class Controller:
             block = np.broadcast_to(value, shape).reshape(-1, order="F")
         self.params[p["offset"]: p["offset"] + size] = block
 
+    @property
+    def params(self) -> np.ndarray:
+        """The runtime parameter vector the next ``step`` uses (writable in place)."""
+        return self._p
+
+    @params.setter
+    def params(self, value) -> None:
+        self._p[:] = value
+
+    @property
+    def qdot_prev(self) -> np.ndarray:
+        """The previous qdot_v (a copy), which the acceleration limit starts from."""
+        return self._qdot.copy()
+
+    @qdot_prev.setter
+    def qdot_prev(self, value) -> None:
+        self._qdot[:] = value
+
     def reset(self, q0) -> None:
         """Starts a run at q = q_v = q0: initial targets resolved, previous velocity zero."""
-        self.params = self.initial_parameters(q0, self.params)
-        self.qdot_prev = np.zeros(self.n)
+        self._p[:] = self.initial_parameters(q0, self._p)
+        self._qdot[:] = 0.0
 
     # -- the step ---------------------------------------------------------------------
+    @property
+    def native(self) -> NativeStep:
+        """The C entry point and buffers, for a caller that loops in C (the simulation)."""
+        return NativeStep(
+            function=ctypes.cast(self._step, ctypes.c_void_p).value,
+            workspace=self._workspace,
+            qdot_prev=self._qdot.ctypes.data,
+            params=self._p.ctypes.data,
+            out=self._out_address,
+            doubles=self._layout.doubles,
+            ints=self._out_ints.size,
+            ints_offset=8 * self._layout.doubles,
+        )
+
     def step(self, q, q_v, params=None) -> StepResult:
         """One control step from measured q and virtual q_v (params: default ``self.params``)."""
-        # Inputs are copied into fixed buffers whose addresses were taken once: asking numpy
-        # for an array's address costs microseconds per call.
         self._q[:] = q
         self._q_v[:] = q_v
-        self._p[:] = self.params if params is None else params
-        self._qdot[:] = self.qdot_prev
-        self._step(self._workspace, self._addresses[0], self._addresses[1], self._addresses[2], self._addresses[3], self._out_address)
-        result = StepResult(self._layout, self._out_doubles.copy(), self._out_ints.copy())
-        self.qdot_prev = result.qdot_v
-        return result
+        if params is None:
+            self._call()
+        else:
+            self._p_once[:] = params
+            self._call_once()
+        self._qdot[:] = self._out_qdot
+        return StepResult(self._layout, self._out_doubles.copy(), self._out_ints.copy())

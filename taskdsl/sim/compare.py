@@ -368,24 +368,20 @@ def median_step_time(controller, log: SimLog, repeats: int = 3) -> float:
     if rows == 0:
         return math.nan
     q, q_v, qdot_v = log["q"], log["q_v"], log["qdot_v"]
-    # The fixed input buffers whose addresses Controller.step passes (see Controller.step).
-    q_in, q_v_in, qdot_in, p_in = controller._q, controller._q_v, controller._qdot, controller._p
-    step, workspace, out = controller._step, controller._workspace, controller._out_address
-    a_q, a_qv, a_qdot, a_p = controller._addresses
+    # The fixed input buffers the controller's bound C call reads (see Controller.step).
+    q_in, q_v_in, qdot_in, call = controller._q, controller._q_v, controller._qdot, controller._call
     clock = time.perf_counter_ns
     times = np.empty(rows)
     medians = []
     for _ in range(max(1, int(repeats))):
         controller.reset(q[0].copy())
-        p_in[:] = controller.params
-        qdot_in[:] = 0.0
         for k in range(rows):
             q_in[:] = q[k]
             q_v_in[:] = q_v[k]
             if k:
                 qdot_in[:] = qdot_v[k - 1]
             start = clock()
-            step(workspace, a_q, a_qv, a_qdot, a_p, out)
+            call()
             times[k] = clock() - start
         medians.append(float(np.median(times)))
     return min(medians) / 1000.0

@@ -230,6 +230,11 @@ class LogBuffer:
             self._slacks.append(a)
         self._level_status = np.zeros((self.steps, len(result.level_status)), dtype=np.int32)
 
+    @property
+    def raw(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The compiled controller's output rows ``(doubles, ints)`` to fill, or ``None``."""
+        return (self._raw_doubles, self._raw_ints) if self._output_layout is not None else None
+
     def record_controller(self, k: int, result) -> None:
         """Store the controller's answer of step ``k`` (a ``StepResult``)."""
         if self._output_layout is not None:

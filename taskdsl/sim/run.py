@@ -15,10 +15,11 @@ code, called through :mod:`taskdsl.runtime`) sets ``qdot_v`` at the control rate
 The bias term (gravity, Coriolis) is MuJoCo's ``qfrc_bias``: the impedance then acts as a
 pure spring-damper about ``q_v``, as a real LWR's gravity-compensated joint impedance does.
 
-The loop body is kept to array copies into the preallocated log (it sets the speed of the
-whole run); what can be derived from the logged q afterwards is: the tool's pose, the
-world-axes contact wrench (from the raw tool sensor readings) and the controller's static
-wrench estimate (Pinocchio).
+The loop itself runs in C (:mod:`taskdsl.sim.loop`), a chunk of steps per call: Python
+only applies disturbances where they start or stop, draws the progress bar and renders
+frames between chunks. What can be derived from the logged q afterwards is: the tool's
+pose, the world-axes contact wrench (from the raw tool sensor readings) and the
+controller's static wrench estimate (Pinocchio).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 from taskdsl.errors import SimulationError
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
 from taskdsl.sim.log import LogBuffer, SimLog
+from taskdsl.sim.loop import ImpedanceLoop
 from taskdsl.sim.progress import Progress
 from taskdsl.sim.scene import Scene, build_scene, initial_configuration, scene_of
 
@@ -43,16 +45,6 @@ import pinocchio as pin  # noqa: E402
 
 #: Damping ratio of the joint impedance (FACTS.md: D_i = 2 * 0.7 * sqrt(K_i M_ii)).
 DAMPING_RATIO = 0.7
-#: Joint speeds (Euclidean norm of qdot, rad/s) above this mean the simulation blew up;
-#: the LWR's fastest joint is rated at 3.6 rad/s, so nothing sane comes near it.
-MAX_JOINT_SPEED = 50.0
-# MuJoCo warnings that mean the state is no longer trustworthy.
-_FATAL_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-)
-
 
 class ControllerLike(Protocol):
     """What the runner needs of :class:`taskdsl.runtime.Controller`."""
@@ -131,7 +123,7 @@ def effective_limits(spec, robot) -> dict[str, list[float]]:
 
 
 class ImpedanceArm:
-    """The MuJoCo arm under joint impedance, stepped one control period at a time.
+    """The MuJoCo arm under joint impedance (stepped by :class:`taskdsl.sim.loop.ImpedanceLoop`).
 
     Args:
         scene: the compiled scene (:func:`taskdsl.sim.scene.build_scene`).
@@ -148,52 +140,25 @@ class ImpedanceArm:
         self.K = np.asarray(stiffness, dtype=float)
         self.period = float(control_period)
         self.substeps = max(1, int(round(control_period / self.model.opt.timestep)))
-        self._period_exact = self.substeps * float(self.model.opt.timestep)  # physics time per advance()
-        self._qa, self._va, self._act = scene.qpos_adr, scene.dof_adr, scene.actuator_ids
-        n = len(self._qa)
-        # The built-in model maps joint i to qpos[i], qvel[i], ctrl[i]: slices then give
-        # views and save the fancy-indexing copies in the loop (this loop sets the speed).
-        if np.array_equal(self._qa, np.arange(n)) and np.array_equal(self._va, np.arange(n)):
-            self._qa = self._va = slice(0, n)
-        if np.array_equal(self._act, np.arange(n)):
-            self._act = slice(0, n)
-        lo, hi = self.model.actuator_ctrlrange[self._act].T
-        self._ctrl_lo, self._ctrl_hi = lo.copy(), hi.copy()
-        # Diagonal of the joint-space inertia: MuJoCo keeps M in data.M as compressed rows
-        # of the lower triangle (M_rowadr, M_rownnz), each row ending at its diagonal.
-        m = self.model
-        # (intp: indexing with MuJoCo's int32 arrays converts them on every call.)
-        self._m_diag_adr = (m.M_rowadr + m.M_rownnz - 1)[scene.dof_adr].astype(np.intp)
-        self._damping_factor = 2.0 * DAMPING_RATIO * np.sqrt(self.K)
-        self._warning_ids = np.array([int(w) for w in _FATAL_WARNINGS])
+        self.period_exact = self.substeps * float(self.model.opt.timestep)  # physics time per period
+        #: D_i = damping_factor_i * sqrt(M_ii(q)).
+        self.damping_factor = 2.0 * DAMPING_RATIO * np.sqrt(self.K)
+        self._ctrl_lo, self._ctrl_hi = self.model.actuator_ctrlrange[scene.actuator_ids].T.copy()
         self._disturbances = [
             (body, np.asarray(d.force, float), np.asarray(d.torque, float), float(d.start), float(d.end))
             for body, d in zip(scene.disturbance_bodies, disturbances)
         ]
         self._active: tuple[int, ...] = ()
         self._f6 = np.zeros(6)
-        self._warnings = np.zeros(len(_FATAL_WARNINGS), dtype=int)
-        self._time0, self._steps = 0.0, 0
-        self._qpos, self._qvel, self._bias = self.data.qpos, self.data.qvel, self.data.qfrc_bias
-        self._mass = self.data.M  # views into MjData stay valid for its lifetime
 
     # --- state --------------------------------------------------------------------------
 
     def reset(self, q0: np.ndarray) -> None:
         """Put the arm at rest at ``q0`` and clear forces."""
         mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[self._qa] = q0
+        self.data.qpos[self.scene.qpos_adr] = q0
         mujoco.mj_forward(self.model, self.data)
         self._active = ()
-        self._warnings = self.data.warning.number[self._warning_ids].copy()
-        self._time0 = float(self.data.time)
-        self._steps = 0
-
-    def read_state(self, q_out: np.ndarray, qdot_out: np.ndarray) -> None:
-        """Copy the measured joint positions and velocities into ``q_out`` / ``qdot_out``."""
-        # With the usual joint order these indices are slices, so the right sides are views.
-        q_out[:] = self._qpos[self._qa]
-        qdot_out[:] = self._qvel[self._va]
 
     @property
     def time(self) -> float:
@@ -202,12 +167,12 @@ class ImpedanceArm:
     @property
     def q(self) -> np.ndarray:
         """Measured joint positions (a copy), rad."""
-        return self._qpos[self._qa].copy()
+        return self.data.qpos[self.scene.qpos_adr]
 
     @property
     def qdot(self) -> np.ndarray:
         """Measured joint velocities (a copy), rad/s."""
-        return self._qvel[self._va].copy()
+        return self.data.qvel[self.scene.dof_adr]
 
     def tool_position(self) -> np.ndarray:
         """World position of the tool frame, m (NaN without a tool frame)."""
@@ -217,24 +182,17 @@ class ImpedanceArm:
 
     # --- stepping -----------------------------------------------------------------------
 
-    def torque(self, q_v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Impedance torque at the current state: ``(commanded tau, K (q_v - q))``.
+    def clip_to_motors(self, tau: np.ndarray) -> np.ndarray:
+        """``tau`` (any leading shape) clipped to the motors' range, as MuJoCo applies it."""
+        return np.minimum(np.maximum(tau, self._ctrl_lo), self._ctrl_hi)
 
-        The commanded torque adds damping and MuJoCo's bias forces and is clipped to the
-        motors' range.
-        """
-        damping = self._damping_factor * np.sqrt(self._mass[self._m_diag_adr])
-        tau_static = self.K * (q_v - self._qpos[self._qa])
-        tau = tau_static - damping * self._qvel[self._va] + self._bias[self._va]
-        # minimum/maximum: np.clip costs twice as much on 7 entries (this runs every step).
-        np.minimum(np.maximum(tau, self._ctrl_lo, out=tau), self._ctrl_hi, out=tau)
-        return tau, tau_static
+    def active_disturbances(self, t: float) -> tuple[int, ...]:
+        """Indices of the disturbances acting at time ``t``."""
+        return tuple(i for i, (_, _, _, start, end) in enumerate(self._disturbances) if start <= t < end)
 
     def apply_disturbances(self, t: float) -> None:
         """Set ``xfrc_applied`` from the disturbances active at time ``t``."""
-        if not self._disturbances:
-            return
-        active = tuple(i for i, (_, _, _, start, end) in enumerate(self._disturbances) if start <= t < end)
+        active = self.active_disturbances(t)
         if active == self._active:
             return
         self._active = active
@@ -243,46 +201,6 @@ class ImpedanceArm:
             body, force, torque, _, _ = self._disturbances[i]
             self.data.xfrc_applied[body, :3] += force
             self.data.xfrc_applied[body, 3:] += torque
-
-    def advance(self, tau: np.ndarray) -> None:
-        """Hold ``tau`` over one control period (``substeps`` physics steps).
-
-        Raises:
-            SimulationError: the state became non-finite, a joint exceeded
-                :data:`MAX_JOINT_SPEED`, or MuJoCo flagged bad accelerations/positions.
-        """
-        d = self.data
-        d.ctrl[self._act] = tau
-        mujoco.mj_step(self.model, d, self.substeps)
-        self._check()
-
-    def _check(self) -> None:
-        d = self.data
-        self._steps += 1
-        # MuJoCo resets a state with bad accelerations, positions or velocities (warning
-        # BADQACC/BADQPOS/BADQVEL, time back to 0): a time that did not advance gives it
-        # away at once; the warning counters are read when it does, and every 25 steps.
-        expected = self._time0 + self._steps * self._period_exact
-        if d.time < expected - 1e-9 or self._steps % 25 == 0:
-            counts = d.warning.number.take(self._warning_ids)
-            fatal = counts > self._warnings
-            if fatal.any() or d.time < expected - 1e-9:
-                w = _FATAL_WARNINGS[int(np.argmax(fatal))] if fatal.any() else mujoco.mjtWarning.mjWARN_BADQACC
-                raise SimulationError(
-                    f"the simulation went unstable at t = {expected:.3f} s: MuJoCo reported "
-                    f"{mujoco.mjtWarning(w).name} (and reset the state)"
-                )
-        # A dot product propagates NaN, so one comparison catches non-finite and fast states.
-        qvel = self._qvel
-        if qvel @ qvel <= MAX_JOINT_SPEED**2:
-            return
-        if not np.all(np.isfinite(qvel)) or not np.all(np.isfinite(self._qpos)):
-            raise SimulationError(f"the simulation went unstable at t = {d.time:.3f} s: the state is not finite")
-        raise SimulationError(
-            f"the simulation went unstable at t = {d.time:.3f} s: the joint speed |qdot| reached "
-            f"{math.sqrt(qvel @ qvel):.1f} rad/s (> {MAX_JOINT_SPEED:g} rad/s; the arm's joints are rated "
-            "below 4 rad/s)"
-        )
 
     # --- measurement --------------------------------------------------------------------
 
@@ -456,68 +374,59 @@ def simulate(
     bar = Progress(total, enabled=progress)
     if recorder is not None:
         recorder.capture(arm.data, 0.0)
-    # The log rows double as the loop's state (no per-step allocations): q_v[k] is
-    # what the controller sees at step k, q_v[k + 1] = q_v[k] + T qdot_v[k].
-    t_log, q_log, qdot_log, qv_log = a["t"], a["q"], a["qdot"], a["q_v"]
-    tau_log, tau_static_log = a["tau"], a["tau_impedance"]
-    # The tool's sensor readings (in the tool frame) are stored raw; the tool's pose, the
-    # world-axes wrench and the static estimate follow from the logged q after the run.
-    has_tool = scene.tool_site >= 0
-    if has_tool:
-        sensors_now = arm.data.sensordata[scene.tool_sensor_adr : scene.tool_sensor_adr + 6]
-    sensor_log = np.zeros((steps, 6))
-    q_v_next = q0.copy()
-    report_every = max(1, int(rate / 20))  # the bar redraws at most every 0.05 simulated s
+    # The loop writes q, qdot, q_v, the motor command and the tool's raw sensor readings
+    # (tool frame) per step; the tool's pose, the world-axes wrench and the static
+    # estimate follow from the logged q after the run.
+    loop = ImpedanceLoop(arm, controller, steps, q0, record=buf.record_controller, raw=buf.raw)
+    # Chunks end where a disturbance starts or stops, and every 0.05 simulated s for the
+    # progress bar (every step when frames are rendered).
+    chunk = 1 if (recorder is not None or live is not None) else max(1, int(rate / 20))
+    ends = set(range(chunk, steps, chunk)) | {steps}
+    active = [arm.active_disturbances(k * period) for k in range(steps)] if scene_spec.disturbances else None
+    if active is not None:
+        ends |= {k for k in range(1, steps) if active[k] != active[k - 1]}
     error: SimulationError | None = None
     start = time.perf_counter()
     try:
-        for k in range(steps):
-            arm.read_state(q_log[k], qdot_log[k])
-            qv_log[k] = q_v_next
-            if has_tool:
-                sensor_log[k] = sensors_now
-            result = controller.step(q_log[k], qv_log[k])
-            buf.record_controller(k, result)
-            buf.rows = k + 1
-            qdot_v = result.qdot_v
-            if not math.isfinite(qdot_v @ qdot_v):  # NaN or inf anywhere
-                raise SimulationError(
-                    f"the controller returned a non-finite qdot_v at t = {k * period:.3f} s (status {result.status})"
-                )
-            q_v_next = qv_log[k] + period * qdot_v
-            tau, tau_static = arm.torque(q_v_next)
-            tau_log[k] = tau
-            tau_static_log[k] = tau_static
-            arm.apply_disturbances(k * period)
-            arm.advance(tau)
+        k = 0
+        for end in sorted(ends):
+            if active is not None:
+                arm.apply_disturbances(k * period)
+            loop.run(k, end)
+            k = end
             if recorder is not None:
                 recorder.capture(arm.data, arm.time)
             if live is not None:
                 live.sync(arm.time, start)
-            if k % report_every == 0:
-                bar.update(arm.time)
-        bar.update(steps * period)
+            bar.update(arm.time)
     except SimulationError as exc:
         error = exc
     finally:
         wall = time.perf_counter() - start
+        buf.rows = loop.rows
         bar.close()
         if recorder is not None:
             recorder.close()
         if live is not None:
             live.close()
 
-    rows = buf.rows
-    t_log[:rows] = np.arange(rows) * period
-    if has_tool:
-        q_rows = q_log[:rows]
+    rows, commanded, q_v = loop.rows, loop.commanded, loop.q_v
+    a["t"][:rows] = np.arange(rows) * period
+    for key in ("q", "qdot"):
+        a[key][:rows] = getattr(loop, key)[:rows]
+    a["q_v"][:rows] = q_v[:rows]
+    a["tau"][:commanded] = arm.clip_to_motors(loop.tau[:commanded])
+    a["tau_impedance"][:commanded] = stiffness * (q_v[1 : commanded + 1] - loop.q[:commanded])
+    if scene.tool_site >= 0:
+        sensor_log = loop.sensors
+        q_rows = loop.q[:rows]
         position, rotation, jac = tool_kinematics(robot, scene.tool_frame, q_rows)
         a["tool_position"][:rows] = position
         a["wrench_measured"][:rows, :3] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, :3])
         a["wrench_measured"][:rows, 3:] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, 3:])
         # The estimate at the controller's inputs (q_v[k], q[k]): the value its wrench task sees.
         a["wrench_estimate"][:rows] = static_wrench_estimate(
-            robot, scene.tool_frame, q_rows, stiffness * (qv_log[:rows] - q_rows), jac=jac
+            robot, scene.tool_frame, q_rows, stiffness * (q_v[:rows] - q_rows), jac=jac
         )
     log = buf.finish(rows, completed=error is None, error=str(error) if error else None)
     meta["wall_time"] = wall

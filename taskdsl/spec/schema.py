@@ -21,7 +21,7 @@ SCHEMA_ID = f"urn:taskdsl:spec:{FORMAT_VERSION}"
 
 def json_schema() -> dict[str, Any]:
     """The JSON Schema of a taskdsl spec file, as a JSON-serializable dict."""
-    angle, length = (Dimension.ANGLE,), (Dimension.LENGTH,)
+    angle = (Dimension.ANGLE,)
     return {
         "$schema": SCHEMA_DIALECT,
         "$id": SCHEMA_ID,

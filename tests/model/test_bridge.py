@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from taskdsl.errors import ToolchainError
+from taskdsl import resources
 from taskdsl.model import bridge
 
 
@@ -18,11 +19,11 @@ def test_missing_compiler_says_what_to_install(monkeypatch: pytest.MonkeyPatch, 
     assert list(tmp_path.iterdir()) == []
 
 
-def test_cache_root_from_environment(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+def test_cache_dir_from_environment(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.setenv("TASKDSL_CACHE", str(tmp_path))
-    assert bridge.cache_root() == tmp_path
+    assert resources.cache_dir() == tmp_path
     monkeypatch.delenv("TASKDSL_CACHE")
-    assert bridge.cache_root() == Path.home() / ".cache" / "taskdsl"
+    assert resources.cache_dir() == Path.home() / ".cache" / "taskdsl"
 
 
 def test_bridge_key_is_stable() -> None:
@@ -30,7 +31,7 @@ def test_bridge_key_is_stable() -> None:
     assert len(bridge.bridge_key()) == 16
 
 
-def test_build_atomically_keeps_the_winner_of_a_race(tmp_path: Path) -> None:
+def test_build_once_keeps_the_winner_of_a_race(tmp_path: Path) -> None:
     final = tmp_path / "entry"
 
     def build_while_another_process_finishes(tmp: Path) -> None:
@@ -41,12 +42,12 @@ def test_build_atomically_keeps_the_winner_of_a_race(tmp_path: Path) -> None:
         (other / "out").write_text("theirs")
         other.rename(final)
 
-    bridge._build_atomically(final, build_while_another_process_finishes)
+    resources.build_once(final, build_while_another_process_finishes)
     assert (final / "out").read_text() == "theirs"
     assert [p.name for p in tmp_path.iterdir() if p.is_dir()] == ["entry"]  # our temporary copy is gone
 
 
-def test_build_atomically_leaves_nothing_on_failure(tmp_path: Path) -> None:
+def test_build_once_leaves_nothing_on_failure(tmp_path: Path) -> None:
     final = tmp_path / "entry"
 
     def failing(tmp: Path) -> None:
@@ -54,7 +55,7 @@ def test_build_atomically_leaves_nothing_on_failure(tmp_path: Path) -> None:
         raise ToolchainError("compiler crashed")
 
     with pytest.raises(ToolchainError):
-        bridge._build_atomically(final, failing)
+        resources.build_once(final, failing)
     assert [p for p in tmp_path.iterdir() if p.is_dir()] == []
 
 

@@ -16,6 +16,7 @@ import pytest
 
 from taskdsl.errors import SimulationError
 from taskdsl.sim.log import SimLog
+from taskdsl.sim.loop import ImpedanceLoop
 from taskdsl.sim.run import ImpedanceArm, simulate, static_wrench_estimate
 from taskdsl.sim.scene import build_scene, scene_of
 
@@ -30,16 +31,22 @@ def _arm(spec, robot) -> ImpedanceArm:
     return ImpedanceArm(scene, np.full(7, K), PERIOD, scene_of(spec).disturbances)
 
 
+def _hold(arm: ImpedanceArm, q_v: np.ndarray, seconds: float) -> ImpedanceLoop:
+    """The arm held at the fixed set point ``q_v`` for ``seconds`` (the loop has the log)."""
+    steps = int(round(seconds / PERIOD))
+    loop = ImpedanceLoop(arm, HoldController(), steps, q_v)
+    loop.run(0, steps)
+    return loop
+
+
 @pytest.mark.parametrize("q0", [Q_FRONT, np.radians([-60, 45, 30, -70, -20, 90, 10])], ids=["front", "side"])
 def test_impedance_holds_a_pose(robot, q0):
     """q_v fixed at q0: gravity is compensated, the arm drifts less than 1e-6 rad in 2 s."""
     arm = _arm(scene_spec("tool: {frame: tool, type: sphere, size: 0.02}\n"), robot)
     arm.reset(q0)
-    drift = 0.0
-    for _ in range(int(2.0 / PERIOD)):
-        tau, _ = arm.torque(q0)
-        arm.advance(tau)
-        drift = max(drift, float(np.abs(arm.q - q0).max()))
+    loop = _hold(arm, q0, 2.0)
+    assert loop.rows == 1000
+    drift = max(np.abs(loop.q - q0).max(), np.abs(arm.q - q0).max())
     assert drift < 1e-6
 
 
@@ -74,9 +81,7 @@ def test_pressing_gives_the_commanded_force(robot, force):
     # 2 % of f (the estimate below still matches the measurement then).
     arm = _arm(_wall_in_front(robot, q0, friction=0.5), robot)
     arm.reset(q0)
-    for _ in range(int(1.0 / PERIOD)):
-        tau, _ = arm.torque(q_v)
-        arm.advance(tau)
+    _hold(arm, q_v, 1.0)
     measured = arm.contact_wrench()
     # The tool's force/torque sensors and the sum over its contacts agree.
     assert measured == pytest.approx(arm.contact_wrench_from_contacts(), abs=1e-9)
@@ -96,12 +101,13 @@ def test_disturbance_acts_in_its_window(robot):
     )
     arm = _arm(spec, robot)
     arm.reset(Q_FRONT)
+    steps = int(0.8 / PERIOD)
+    loop = ImpedanceLoop(arm, HoldController(), steps, Q_FRONT)
     pushed = []
-    for k in range(int(0.8 / PERIOD)):
+    for k in range(steps):
         arm.apply_disturbances(k * PERIOD)
         pushed.append(arm.data.xfrc_applied[arm.scene.disturbance_bodies[0], 1])
-        tau, _ = arm.torque(Q_FRONT)
-        arm.advance(tau)
+        loop.run(k, k + 1)
     pushed = np.array(pushed)
     t = np.arange(len(pushed)) * PERIOD
     inside = (t >= 0.2 - 1e-9) & (t < 0.4 - 1e-9)

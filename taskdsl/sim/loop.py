@@ -1,0 +1,247 @@
+"""The simulation's inner loop in C (``sim/impedance_loop.c``), driven from Python.
+
+Per control step the loop reads the arm's state, calls the controller, integrates q_v,
+commands the joint impedance torque and steps the physics, writing the log rows as it
+goes. A compiled :class:`~taskdsl.runtime.Controller` is called straight from C; any
+other controller (a Python stand-in) through a ctypes callback.
+
+The loop's library is compiled once per MuJoCo version and cached next to the other build
+products (``$TASKDSL_CACHE``), against the headers and ``libmujoco`` of the installed
+``mujoco`` wheel: the process already has that library loaded, so C and Python share one
+MuJoCo.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import math
+from pathlib import Path
+
+import numpy as np
+
+from taskdsl.codegen.build import compiler, run_compiler
+from taskdsl.errors import SimulationError
+from taskdsl.resources import build_once, cache_dir, sim_dir
+from taskdsl.runtime import Controller
+
+import mujoco  # noqa: E402  (the caller chose the GL back end first: taskdsl.sim._gl)
+
+SOURCE = "impedance_loop.c"
+# -ffp-contract=off: no fused multiply-adds, so the C arithmetic matches numpy's bit for bit.
+CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c11", "-ffp-contract=off")
+#: Joint speeds (Euclidean norm of qdot, rad/s) above this mean the simulation blew up;
+#: the LWR's fastest joint is rated at 3.6 rad/s, so nothing sane comes near it.
+MAX_JOINT_SPEED = 50.0
+# MuJoCo warnings that mean the state is no longer trustworthy.
+FATAL_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+_LOOP_OK, _NOT_FINITE, _ABORTED, _WARNING, _STATE_NOT_FINITE, _TOO_FAST = range(6)
+
+_P = ctypes.c_void_p
+_STEP = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, _P, _P)
+
+
+class _Loop(ctypes.Structure):
+    """Mirror of ``ImpedanceLoop`` in ``sim/impedance_loop.c`` (same field order)."""
+
+    _fields_ = [
+        ("model", _P), ("data", _P), ("n", ctypes.c_int), ("substeps", ctypes.c_int),
+        ("qpos_adr", _P), ("dof_adr", _P), ("actuator", _P), ("mass_diag", _P),
+        ("stiffness", _P), ("damping_factor", _P), ("period", ctypes.c_double), ("max_speed", ctypes.c_double),
+        ("fatal_warnings", _P), ("fatal_count", ctypes.c_int), ("sensor_adr", ctypes.c_int),
+        ("step", _P), ("workspace", _P), ("qdot_prev", _P), ("params", _P), ("out", _P),
+        ("out_doubles", ctypes.c_int), ("out_ints", ctypes.c_int), ("out_ints_offset", ctypes.c_int),
+        ("log_q", _P), ("log_qdot", _P), ("log_q_v", _P), ("log_tau", _P), ("log_sensors", _P),
+        ("log_out", _P), ("log_out_ints", _P),
+        ("rows", ctypes.c_int), ("commanded", ctypes.c_int), ("failure", ctypes.c_int),
+        ("failure_detail", ctypes.c_double), ("abort", ctypes.c_int), ("warning_counts", ctypes.c_int * 8),
+    ]
+
+
+def _mujoco_dirs() -> tuple[Path, Path]:
+    """(folder of libmujoco, the wheel's include folder)."""
+    package = Path(mujoco.__file__).resolve().parent
+    return package, package / "include"
+
+
+def library() -> Path:
+    """The loop's shared library, compiled first if this environment has none yet."""
+    source = sim_dir() / SOURCE
+    package, include = _mujoco_dirs()
+    libmujoco = next(iter(sorted(package.glob("libmujoco.so*"))), None)
+    if libmujoco is None:
+        raise SimulationError(f"the mujoco wheel in {package} has no libmujoco.so to link the simulation loop against")
+    cc = compiler()
+    key = hashlib.sha256(source.read_bytes())
+    for part in (mujoco.__version__, str(libmujoco), cc, *CFLAGS):
+        key.update(b"\0" + part.encode())
+    final = cache_dir() / f"simloop-{key.hexdigest()[:16]}"
+
+    def build(tmp: Path) -> None:
+        run_compiler(
+            [cc, *CFLAGS, f"-I{include}", str(source), "-o", str(tmp / "libimpedance_loop.so"),
+             str(libmujoco), f"-Wl,-rpath,{package}", "-lm"],
+            tmp,
+        )
+
+    build_once(final, build)
+    return final / "libimpedance_loop.so"
+
+
+_lib: ctypes.CDLL | None = None
+
+
+def _functions() -> ctypes.CDLL:
+    global _lib
+    if _lib is None:
+        lib = ctypes.CDLL(str(library()))
+        lib.impedance_loop_run.argtypes = [ctypes.POINTER(_Loop), ctypes.c_int, ctypes.c_int]
+        lib.impedance_loop_run.restype = ctypes.c_int
+        lib.impedance_loop_arm.argtypes = [ctypes.POINTER(_Loop)]
+        lib.impedance_loop_arm.restype = None
+        _lib = lib
+    return _lib
+
+
+def _address(a: np.ndarray) -> int:
+    assert a.flags.c_contiguous
+    return a.ctypes.data
+
+
+class ImpedanceLoop:
+    """``steps`` control periods of ``controller`` driving ``arm``, logged into arrays.
+
+    Args:
+        arm: the :class:`~taskdsl.sim.run.ImpedanceArm`, reset to its initial state.
+        controller: a compiled :class:`~taskdsl.runtime.Controller` (called from C), or any
+            object with ``n`` and ``step(q, q_v)`` returning ``qdot_v`` and ``status``.
+        steps: how many control periods the arrays hold.
+        q_v0: the virtual set point at step 0.
+        record: ``record(k, result)`` for a Python controller's results (the log's).
+        raw: a compiled controller's output rows to fill, ``(doubles, ints)`` arrays of
+            ``steps`` rows laid out as its ``output_layout``; ``None``: not kept.
+
+    Attributes (row k = control step k; filled up to :attr:`rows`):
+        q, qdot: the measured state the controller saw; q_v: ``steps + 1`` rows, the set
+        point (row k + 1 is what step k commanded); tau: the motor command before MuJoCo
+        clipped it; sensors: the tool's raw force/torque readings (NaN without a tool).
+    """
+
+    def __init__(self, arm, controller, steps: int, q_v0: np.ndarray, *, record=None, raw=None) -> None:
+        self.arm = arm
+        n = len(q_v0)
+        self.period = arm.period
+        # NaN-filled, which also maps every page now: np.zeros would leave that to the loop's
+        # first writes, and the process would grow while it runs.
+        self.q, self.qdot, self.tau = (np.full((steps, n), math.nan) for _ in range(3))
+        self.q_v = np.full((steps + 1, n), math.nan)
+        self.q_v[0] = q_v0
+        self.sensors = np.full((steps, 6), math.nan)
+        self._keep: list[np.ndarray] = []  # what the C side points into lives as long as this object
+
+        def ints(values) -> int:
+            return self._kept(np.ascontiguousarray(values, dtype=np.intc))
+
+        def doubles(values) -> int:
+            return self._kept(np.ascontiguousarray(values, dtype=float))
+
+        scene, model = arm.scene, arm.model
+        s = self._s = _Loop()
+        s.model, s.data = model._address, arm.data._address
+        s.n, s.substeps = n, arm.substeps
+        s.qpos_adr, s.dof_adr = ints(scene.qpos_adr), ints(scene.dof_adr)
+        s.actuator = ints(scene.actuator_ids)
+        s.mass_diag = ints((model.M_rowadr + model.M_rownnz - 1)[scene.dof_adr])
+        s.stiffness, s.damping_factor = doubles(arm.K), doubles(arm.damping_factor)
+        s.period, s.max_speed = self.period, MAX_JOINT_SPEED
+        s.fatal_warnings, s.fatal_count = ints([int(w) for w in FATAL_WARNINGS]), len(FATAL_WARNINGS)
+        s.sensor_adr = scene.tool_sensor_adr if scene.tool_site >= 0 else -1
+        s.log_q, s.log_qdot, s.log_q_v = _address(self.q), _address(self.qdot), _address(self.q_v)
+        s.log_tau, s.log_sensors = _address(self.tau), _address(self.sensors)
+        self._error: BaseException | None = None
+        if isinstance(controller, Controller):
+            native = controller.native
+            s.step, s.workspace, s.qdot_prev, s.params, s.out = (
+                native.function, native.workspace, native.qdot_prev, native.params, native.out)
+            if raw is not None:
+                out_doubles, out_ints = raw
+                s.out_doubles, s.out_ints, s.out_ints_offset = native.doubles, native.ints, native.ints_offset
+                s.log_out, s.log_out_ints = self._kept(out_doubles), self._kept(out_ints)
+        else:
+            self._python_step(controller, n, record)
+        _functions().impedance_loop_arm(ctypes.byref(s))
+
+    def _kept(self, a: np.ndarray) -> int:
+        self._keep.append(a)
+        return _address(a)
+
+    def _python_step(self, controller, n: int, record) -> None:
+        """Route the C loop's controller call to ``controller.step`` through a callback."""
+        out = np.zeros(n)
+        row_bytes = 8 * n
+        q_base = _address(self.q)
+        s = self._s
+
+        def step(_workspace, q, _q_v, _qdot_prev, _params, _out) -> int:
+            k = (q - q_base) // row_bytes
+            try:
+                result = controller.step(self.q[k], self.q_v[k])
+                if record is not None:
+                    record(k, result)
+                out[:] = result.qdot_v
+                return int(result.status)
+            except BaseException as exc:  # ctypes would print and drop it: hand it over
+                self._error = exc
+                s.abort = 1
+                return 0
+
+        self._callback = _STEP(step)
+        s.step = ctypes.cast(self._callback, _P).value
+        s.out, s.qdot_prev = self._kept(out), self._kept(np.zeros(n))
+
+    @property
+    def rows(self) -> int:
+        """Log rows written (control steps the controller answered)."""
+        return self._s.rows
+
+    @property
+    def commanded(self) -> int:
+        """Control periods whose torque was sent to the arm."""
+        return self._s.commanded
+
+    def run(self, k0: int, k1: int) -> None:
+        """Control steps ``k0 .. k1 - 1``.
+
+        Raises:
+            SimulationError: the controller returned a non-finite qdot_v, or the
+                simulation went unstable (MuJoCo's warnings, a non-finite state, a joint
+                speed above :data:`MAX_JOINT_SPEED`).
+            Exception: whatever a Python controller's ``step`` raised.
+        """
+        s = self._s
+        failure = _functions().impedance_loop_run(ctypes.byref(s), k0, k1)
+        if failure == _LOOP_OK:
+            return
+        if failure == _ABORTED:
+            error, self._error = self._error, None
+            raise error
+        if failure == _NOT_FINITE:
+            raise SimulationError(
+                f"the controller returned a non-finite qdot_v at t = {(s.rows - 1) * self.period:.3f} s "
+                f"(status {int(s.failure_detail)})"
+            )
+        t = s.commanded * self.arm.period_exact
+        if failure == _WARNING:
+            name = mujoco.mjtWarning(int(s.failure_detail)).name
+            raise SimulationError(f"the simulation went unstable at t = {t:.3f} s: MuJoCo reported {name} (and reset the state)")
+        if failure == _STATE_NOT_FINITE:
+            raise SimulationError(f"the simulation went unstable at t = {t:.3f} s: the state is not finite")
+        raise SimulationError(
+            f"the simulation went unstable at t = {t:.3f} s: the joint speed |qdot| reached "
+            f"{s.failure_detail:.1f} rad/s (> {MAX_JOINT_SPEED:g} rad/s; the arm's joints are rated below 4 rad/s)"
+        )
+
