@@ -401,8 +401,12 @@ def _bounds_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok
             continue
         if not _vector_finite(out, task, key, value, f"'{key}' of {label}"):
             continue
-        if sizes is not None and len(value) not in sizes[0]:
-            out.error(task.where(key), f"'{key}' of {task.type} {label}: expected {sizes[1]}, got {len(value)}")
+        allowed = sizes
+        if key == "target" and task.type in ("orientation", "pose") and task.full_rows:
+            # The target is a rotation (and position): only a whole one defines it.
+            allowed = ({len(task.full_rows)}, f"{len(task.full_rows)} values ({', '.join(task.full_rows)})")
+        if allowed is not None and len(value) not in allowed[0]:
+            out.error(task.where(key), f"'{key}' of {task.type} {label}: expected {allowed[1]}, got {len(value)}")
             continue
         values[key] = value
     if "min" in values and "max" in values:

@@ -201,6 +201,46 @@ class Task:
             key,
         )
 
+    def _range(self, selection: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds ``min``, ``max`` in the subspace (-inf / +inf where not given).
+
+        Bounds given in the full space (m values) are a box there; its image under S is
+        the box around S c with half widths |S| r (c the box's centre, r its half widths),
+        which for an axis selection is just the selected rows. Written per sign of S's
+        entries so that open sides stay infinite instead of becoming NaN.
+        """
+        k, m = selection.shape
+        spec = self.spec
+
+        def full_space(values) -> bool:
+            return values is not None and m != k and np.asarray(values, dtype=float).size == m
+
+        if not (full_space(spec.min) or full_space(spec.max)):
+            lower = self._vector(spec.min, "min", selection) if spec.min is not None else np.full(k, -np.inf)
+            upper = self._vector(spec.max, "max", selection) if spec.max is not None else np.full(k, np.inf)
+            return lower, upper
+        sides = []
+        for key, values, default in (("min", spec.min, -np.inf), ("max", spec.max, np.inf)):
+            array = np.full(m, default) if values is None else np.asarray(values, dtype=float).reshape(-1)
+            if array.size == 1:
+                array = np.full(m, array[0])
+            if array.size != m:
+                raise self.error(
+                    f"'min' and 'max' of task '{spec.name}' must both be given in the full space "
+                    f"({m} values: {', '.join(self.row_names)}) or both in the subspace ({k} values); "
+                    f"'{key}' has {array.size}",
+                    key,
+                )
+            sides.append(array)
+        box_lower, box_upper = sides
+        positive, negative = np.where(selection > 0, selection, 0.0), np.where(selection < 0, selection, 0.0)
+
+        def image(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # sum_j S+_ij a_j + S-_ij b_j, 0 * inf = 0
+            return np.array([sum(pj * aj for pj, aj in zip(p, a) if pj) + sum(nj * bj for nj, bj in zip(n, b) if nj)
+                             for p, n in zip(positive, negative)])
+
+        return image(box_lower, box_upper), image(box_upper, box_lower)
+
     def _gain(self, k: int) -> np.ndarray:
         gain = np.asarray(self.spec.gain, dtype=float)
         if gain.size == 1:
@@ -231,15 +271,22 @@ class Task:
         elif spec.target is not None:
             lower_default = upper_default = self.target_values(selection)
         else:
-            if spec.min is not None:
-                lower_default = self._vector(spec.min, "min", selection)
-            if spec.max is not None:
-                upper_default = self._vector(spec.max, "max", selection)
+            lower_default, upper_default = self._range(selection)
 
         finite = lambda v: np.clip(v, -QP_INFINITY, QP_INFINITY)  # noqa: E731 - keeps inf out of C defaults
         lower = params.add(f"{spec.name}.min", finite(lower_default), initial=initial)
         upper = params.add(f"{spec.name}.max", finite(upper_default), initial=initial)
-        gain = params.add(f"{spec.name}.gain", self._gain(k), shape=(k, k))
+        gain_matrix = self._gain(k)
+        if not np.array_equal(lower_default, upper_default) and np.count_nonzero(gain_matrix - np.diag(np.diag(gain_matrix))):
+            # Lambda (min - sigma) <= A qdot <= Lambda (max - sigma) bounds each row by its own
+            # distances only for a diagonal Lambda: coupled rows can cross the bounds even
+            # inside the range (and an open side would leak into the other rows).
+            raise self.error(
+                f"task '{spec.name}' is a range (min < max) with a non-diagonal gain matrix; a range takes one gain "
+                f"per row (a scalar or {k} values), a gain matrix is allowed on equality tasks (target) only",
+                "gain",
+            )
+        gain = params.add(f"{spec.name}.gain", gain_matrix, shape=(k, k))
 
         velocity_lower = _velocity_bound(gain, lower, value, -1)
         velocity_upper = _velocity_bound(gain, upper, value, +1)

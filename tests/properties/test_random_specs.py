@@ -491,24 +491,14 @@ def _compile(spec: Spec, tmp_path: Path):
     return pipeline.compile(spec, tmp_path / "c")
 
 
-@pytest.mark.xfail(
-    strict=True, raises=SpecError,
-    reason="spec/check.py _size_phrase allows 1 value (or one per subspace row) for an orientation or pose "
-    "target and check_spec passes; tasks/cartesian.py then refuses it (orientation: 'a rotation vector: 3 "
-    "values', pose: 'needs 6 values'): a spec that checks does not compile (the CLI reports it, located, at bind)",
-)
-@pytest.mark.parametrize("task_type", ["orientation", "pose"])
-def test_rotation_target_of_one_value_checks_and_compiles(task_type, tmp_path):
-    _compile(Spec(name=f"{task_type}1", tasks=(TaskSpec(name="a", type=task_type, frame="tool", target=(0.0,)),)), tmp_path)
+@pytest.mark.parametrize("task_type, size", [("orientation", 3), ("pose", 6)])
+def test_rotation_target_of_one_value_is_refused_by_the_check(task_type, size):
+    """What the check passes compiles: a 1-value rotation target used to pass it and fail at bind."""
+    spec = Spec(name=f"{task_type}1", tasks=(TaskSpec(name="a", type=task_type, frame="tool", target=(0.0,)),))
+    with pytest.raises(SpecError, match=rf"'target' of {task_type} task 'a': expected {size} values \("):
+        check_spec(spec)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="tasks/base.py _vector projects a full-space min and max through a matrix subspace S row by row "
-    "(S @ min, S @ max): for a direction with negative entries the box [min, max] maps to crossed bounds "
-    "(here z in [0, 0.25] along -z gives [0, -0.25]) and the level fails (status 1); the projection of a box is "
-    "S c -+ |S| r (c its centre, r its half widths)",
-)
 def test_range_through_a_matrix_subspace_keeps_its_bounds_ordered(tmp_path):
     spec = Spec(name="box_down", tasks=(TaskSpec(name="low", type="position", frame="tool", subspace=((0.0, 0.0, -1.0),),
                                                  min=(-1.0, -1.0, 0.0), max=(1.0, 1.0, 0.25), gain=1.0),))
@@ -520,22 +510,22 @@ def test_range_through_a_matrix_subspace_keeps_its_bounds_ordered(tmp_path):
     assert result.status == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="tasks/base.py rows(): the velocity bounds are Lambda (min - sigma) and Lambda (max - sigma) with the "
-    "full gain matrix, so a non-diagonal (positive definite) Lambda on a range task crosses them "
-    "(row x: lower -0.22 > upper -0.52 here) and the level fails (status 1) although the tool is inside its box; "
-    "an open side's 1e20 sentinel also leaks into the other rows through Lambda",
-)
-def test_gain_matrix_on_a_range_task_keeps_the_bounds_ordered(tmp_path):
+def test_gain_matrix_on_a_range_task_is_a_located_error(tmp_path):
+    """Lambda (min - sigma) <= A qdot <= Lambda (max - sigma) needs a diagonal Lambda on a range:
+    a coupling matrix crossed the bounds inside the box (row x: -0.22 > -0.52 here)."""
+    coupled = ((3.0, -2.0, 0.0), (-2.0, 3.0, 0.0), (0.0, 0.0, 3.0))
     spec = Spec(name="gain_matrix", tasks=(TaskSpec(
-        name="box", type="position", frame="tool", min=(0.2, 0.2, 0.4), max=(0.5, 0.8, 0.7),
-        gain=((3.0, -2.0, 0.0), (-2.0, 3.0, 0.0), (0.0, 0.0, 3.0))),))
-    controller = _compile(spec, tmp_path)
+        name="box", type="position", frame="tool", min=(0.2, 0.2, 0.4), max=(0.5, 0.8, 0.7), gain=coupled),))
+    with pytest.raises(SpecError, match=r"range \(min < max\) with a non-diagonal gain matrix; a range takes one gain per row"):
+        _compile(spec, tmp_path)
+    # On an equality task the matrix is fine (both bounds are Lambda (target - sigma)).
+    target = Spec(name="gain_matrix_eq", tasks=(TaskSpec(
+        name="point", type="position", frame="tool", target=(0.42, 0.42, 0.55), gain=coupled),))
+    controller = _compile(target, tmp_path / "eq")
     q0 = np.radians([45, -31, 0, 63, 0, -86, 0])  # Table III's start: the tool at (0.42, 0.42, 0.55)
     controller.reset(q0)
     result = controller.step(q0, q0)
-    assert np.all(result.velocity_lower <= result.velocity_upper)
+    assert np.array_equal(result.velocity_lower, result.velocity_upper)
     assert result.status == 0
 
 

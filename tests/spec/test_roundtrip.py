@@ -97,7 +97,7 @@ def test_every_field_round_trips():
                                   strategy="hqp", solver="daqp"),
         limits=LimitsSpec(position=((-1.0,) * 7, tuple(float(i) for i in range(1, 8))), torque=(1, 2, 3, 4, 5, 6, 7)),
         tasks=(
-            TaskSpec("a", "pose", priority=1, frame="tool", subspace=("x", "rz"), target=(0.1, 0.2), gain=(1.0,)),
+            TaskSpec("a", "pose", priority=1, frame="tool", subspace=("x", "rz"), target=(0.1, 0.0, 0.0, 0.0, 0.0, 0.2), gain=(1.0,)),
             TaskSpec("b", "position", priority=2, frame="link4", subspace=((0.6, 0.8, 0.0),), max=(0.3,),
                      gain=((4.0,),), weight=0.25),
             TaskSpec("c", "expression", priority=2, expr="position(tool).z - position(link4).z", min=0.05),

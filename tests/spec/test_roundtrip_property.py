@@ -19,9 +19,10 @@ ROWS = {"position": 3, "orientation": 3, "pose": 6, "wrench": 6}
 def tasks(draw, index: int) -> TaskSpec:
     task_type = draw(st.sampled_from(["joint_position", "joint_torque", *ROWS]))
     rows = ROWS.get(task_type)
-    size = draw(st.sampled_from([1, rows])) if rows else draw(st.integers(1, 7))
-    values = tuple(draw(st.lists(finite, min_size=size, max_size=size)))
     bound = draw(st.sampled_from(["target", "min", "max", "initial"]))
+    whole = bound == "target" and task_type in ("orientation", "pose")  # a rotation target is whole
+    size = rows if whole else (draw(st.sampled_from([1, rows])) if rows else draw(st.integers(1, 7)))
+    values = tuple(draw(st.lists(finite, min_size=size, max_size=size)))
     gain = draw(st.one_of(non_negative, st.lists(non_negative, min_size=1, max_size=1).map(tuple)))
     return TaskSpec(
         name=f"task{index}",
