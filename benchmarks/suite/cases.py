@@ -116,14 +116,18 @@ def case_compiled_python(settings: Settings) -> dict:
         if i < count:
             qdot[k] = result.qdot_v
 
-    # The bare ctypes call with addresses taken beforehand: the floor of any ctypes binding.
-    addresses = [tuple(a.ctypes.data for a in row) for row in rows]
-    step, ws, out = controller._step, controller._workspace, controller._out_address  # noqa: SLF001 - measuring the binding
+    # The bare ctypes call of the bound step (its one-pointer entry, inputs already in the
+    # controller's buffers): the floor of any ctypes binding.
+    call = controller._call_once  # noqa: SLF001 - measuring the binding
     raw = np.empty(settings.python_calls)
     for i in range(settings.python_calls):
-        q, q_v, qdp, p = addresses[i % count]
+        q, q_v, qdp, p = rows[i % count]
+        controller._q[:] = q  # noqa: SLF001
+        controller._q_v[:] = q_v  # noqa: SLF001
+        controller._p_once[:] = p  # noqa: SLF001
+        controller._qdot[:] = qdp  # noqa: SLF001
         t0 = perf()
-        step(ws, q, q_v, qdp, p, out)
+        call()
         raw[i] = perf() - t0
     # Its parts: copying the inputs into the controller's buffers, and the result's copy.
     from taskdsl.runtime.controller import StepResult
@@ -138,12 +142,26 @@ def case_compiled_python(settings: Settings) -> dict:
         controller._p[:] = p  # noqa: SLF001
         controller._qdot[:] = qdp  # noqa: SLF001
         t1 = perf()
-        StepResult(controller.output_layout, controller._out_doubles.copy(), controller._out_ints.copy()).qdot_v  # noqa: SLF001
+        StepResult(controller.output_layout, controller._out_words.copy()).qdot_v  # noqa: SLF001
         t2 = perf()
         convert[i], result_copy[i] = t1 - t0, t2 - t1
+    # Along a simulated run: the states in their order, the controller's own qdot_prev and
+    # parameters, as a Python control loop calls it.
+    trajectory = States.load(TABLE2_TRAJECTORY)
+    along = np.empty(max(settings.python_calls, trajectory.count))
+    i = 0
+    while i < along.size:
+        controller.reset(trajectory.q[0])
+        for k in range(min(trajectory.count, along.size - i)):
+            q, q_v = trajectory.q[k], trajectory.q_v[k]
+            t0 = perf()
+            controller.step(q, q_v)
+            along[i] = perf() - t0
+            i += 1
     c_qdot = np.load(C_QDOT) if C_QDOT.exists() else None
-    return {"what": "Controller.step(q, q_v, p) from Python (ctypes), controller.qdot_prev set outside the timing",
-            "timing": stats_us(times), "raw_ctypes_call": stats_us(raw),
+    return {"what": "Controller.step(q, q_v, p) from Python (ctypes), controller.qdot_prev set outside the timing; "
+                    "'trajectory': Controller.step(q, q_v) over the states of a simulated run in their order",
+            "timing": stats_us(times), "trajectory": stats_us(along), "raw_ctypes_call": stats_us(raw),
             "breakdown": {"argument_conversion": stats_us(convert), "step_result_copies": stats_us(result_copy)},
             "agreement_with_c": _agreement(qdot, c_qdot) if c_qdot is not None else None}
 
@@ -198,12 +216,11 @@ def _daqp_problems(hierarchy, states: States, count: int) -> tuple[list[tuple], 
     return problems, break_points
 
 
-def case_daqp_hierarchical(settings: Settings) -> dict:
-    """``daqp.solve(..., break_points=...)`` on the same levels, from Python and from C."""
+def _time_daqp(settings: Settings, hierarchy, states_file: Path, data_file: Path) -> tuple[dict, np.ndarray]:
+    """daqp.solve over the levels of each state in ``states_file``, from Python and from C."""
     import daqp
 
-    _, _, hierarchy = _hierarchy()
-    states = States.load(TABLE2_STATES)
+    states = States.load(states_file)
     count = states.count
     n, m = hierarchy.n, hierarchy.n + hierarchy.rows
     problems, break_points = _daqp_problems(hierarchy, states, count)
@@ -227,26 +244,38 @@ def case_daqp_hierarchical(settings: Settings) -> dict:
         if i < count:
             x_all[k] = x
             failures += flag <= 0
-    record = {
-        "what": "daqp.solve(H = rho I, f = 0, A, bupper, blower, break_points) per state; the level data "
-                "(kinematics, Jacobians, bounds) evaluated once per state beforehand and NOT timed. DAQP minimizes the "
-                "row-normalized violations of each level (the cascade the raw ones).",
-        "break_points": break_points.tolist(), "python": stats_us(times), "daqp_internal_setup_plus_solve": stats_us(solve_times),
-        "failures": int(failures)}
+    record = {"break_points": break_points.tolist(), "python": stats_us(times),
+              "daqp_internal_setup_plus_solve": stats_us(solve_times), "failures": int(failures), "states": count}
     # The same problems through the C API (daqp_quadprog per call, as daqp.solve does inside).
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        data = DAQP_PROBLEMS  # kept for the profile case
-        with open(data, "wb") as f:
+        with open(data_file, "wb") as f:
             np.array([n, m, break_points.size, count], dtype=np.int64).tofile(f)
             break_points.astype(np.int64).tofile(f)
             for H, _, A, bu, bl in problems:
                 for array in (H, A, bu, bl):
                     np.ascontiguousarray(array, dtype=np.float64).tofile(f)
         exe = daqp_harness(work / "daqp_hiqp_harness")
-        report, c_times, x_c = run_timed(exe, data, settings.warmup, settings.c_passes, work, count, n)
+        report, c_times, _ = run_timed(exe, data_file, settings.warmup, settings.c_passes, work, count, n)
     record["c"] = stats_us(c_times)
     record["c_failures"] = report["failures"]
+    return record, x_all
+
+
+def case_daqp_hierarchical(settings: Settings) -> dict:
+    """``daqp.solve(..., break_points=...)`` on the same levels, from Python and from C.
+
+    Both state sets of the compiled step: independent random states, and the consecutive
+    states of a simulated run (DAQP starts cold on each; it has no state between calls).
+    """
+    _, _, hierarchy = _hierarchy()
+    record, x_all = _time_daqp(settings, hierarchy, TABLE2_STATES, DAQP_PROBLEMS)  # DAQP_PROBLEMS: for the profile case
+    with tempfile.TemporaryDirectory() as tmp:
+        record["trajectory"], _ = _time_daqp(settings, hierarchy, TABLE2_TRAJECTORY, Path(tmp) / "trajectory.bin")
+    record["what"] = ("daqp.solve(H = rho I, f = 0, A, bupper, blower, break_points) per state; the level data "
+                      "(kinematics, Jacobians, bounds) evaluated once per state beforehand and NOT timed. DAQP minimizes the "
+                      "row-normalized violations of each level (the cascade the raw ones). Top level: random states; "
+                      "'trajectory': the states of a simulated run")
     c_qdot = np.load(C_QDOT) if C_QDOT.exists() else None
     if c_qdot is not None:
         record["agreement_with_cascade"] = _agreement(x_all, c_qdot)

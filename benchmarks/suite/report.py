@@ -10,7 +10,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from .common import RESULTS, Settings, read_result  # noqa: E402
 
-# Goals of issue 6.
+# Goals of issue 6. The step's goals are checked on the states of a simulated run (how a
+# controller is called: each state follows the last) and, as a stress case, on independent
+# random states (every level starts cold); "_random" keys hold the latter.
 GOALS = {
     "c_median_us": 10.0,
     "c_p99_us": 30.0,
@@ -19,6 +21,7 @@ GOALS = {
     "python_overhead_us": 5.0,
     "compile_s": 15.0,
 }
+STEP_GOALS = ("c_median_us", "c_p99_us", "ratio_vs_daqp_hierarchical", "python_overhead_us")
 
 
 def _get(record: dict | None, *path, default=None):
@@ -49,9 +52,13 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "c_trajectory_p99_us": _get(c_trajectory, "timing", "p99_us"),
         "python_median_us": _get(py, "timing", "median_us"), "python_p99_us": _get(py, "timing", "p99_us"),
         "python_raw_ctypes_median_us": _get(py, "raw_ctypes_call", "median_us"),
+        "python_trajectory_median_us": _get(py, "trajectory", "median_us"),
+        "python_trajectory_p99_us": _get(py, "trajectory", "p99_us"),
         "reference_median_us": _get(ref, "timing", "median_us"), "reference_p99_us": _get(ref, "timing", "p99_us"),
         "daqp_hier_python_median_us": _get(dq, "python", "median_us"), "daqp_hier_python_p99_us": _get(dq, "python", "p99_us"),
         "daqp_hier_c_median_us": _get(dq, "c", "median_us"), "daqp_hier_c_p99_us": _get(dq, "c", "p99_us"),
+        "daqp_hier_trajectory_python_median_us": _get(dq, "trajectory", "python", "median_us"),
+        "daqp_hier_trajectory_c_median_us": _get(dq, "trajectory", "c", "median_us"),
         "pink_median_us": _get(pink, "timing", "median_us"), "pink_p99_us": _get(pink, "timing", "p99_us"),
         "compile_median_s": _get(comp, "median_s"), "compile_cli_cold_s": _get(comp, "cli_cold_process_s"),
         "bridge_build_first_run_s": _get(comp, "bridge_build_first_run_s"),
@@ -66,24 +73,36 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
     def ratio(a, b):
         return a / b if a is not None and b else None
 
+    c_trajectory_med = figures["c_trajectory_median_us"]
+
+    def difference(a, b):
+        return a - b if a is not None and b is not None else None
+
     ratios = {
         "speedup_vs_reference": ratio(figures["reference_median_us"], c_med),
-        "ratio_vs_daqp_hierarchical": ratio(c_med, figures["daqp_hier_python_median_us"]),
-        "ratio_vs_daqp_hierarchical_c": ratio(c_med, figures["daqp_hier_c_median_us"]),
+        "ratio_vs_daqp_hierarchical": ratio(c_trajectory_med, figures["daqp_hier_trajectory_python_median_us"]),
+        "ratio_vs_daqp_hierarchical_random": ratio(c_med, figures["daqp_hier_python_median_us"]),
+        "ratio_vs_daqp_hierarchical_c": ratio(c_trajectory_med, figures["daqp_hier_trajectory_c_median_us"]),
+        "ratio_vs_daqp_hierarchical_c_random": ratio(c_med, figures["daqp_hier_c_median_us"]),
         "speedup_vs_pink": ratio(figures["pink_median_us"], c_med),
-        "python_overhead_us": (figures["python_median_us"] - c_med) if figures["python_median_us"] is not None and c_med else None,
+        "python_overhead_us": difference(figures["python_trajectory_median_us"], c_trajectory_med),
+        "python_overhead_us_random": difference(figures["python_median_us"], c_med),
     }
     checks = {
-        "c_median_us": (c_med, "<="), "c_p99_us": (c_p99, "<="),
+        "c_median_us": (c_trajectory_med, "<="), "c_p99_us": (figures["c_trajectory_p99_us"], "<="),
+        "c_median_us_random": (c_med, "<="), "c_p99_us_random": (c_p99, "<="),
         "speedup_vs_reference": (ratios["speedup_vs_reference"], ">="),
         "ratio_vs_daqp_hierarchical": (ratios["ratio_vs_daqp_hierarchical"], "<="),
+        "ratio_vs_daqp_hierarchical_random": (ratios["ratio_vs_daqp_hierarchical_random"], "<="),
         "python_overhead_us": (ratios["python_overhead_us"], "<="),
+        "python_overhead_us_random": (ratios["python_overhead_us_random"], "<="),
         "compile_s": (figures["compile_median_s"], "<="),
     }
     goals = {}
     for key, (value, op) in checks.items():
-        met = None if value is None else (value <= GOALS[key] if op == "<=" else value >= GOALS[key])
-        goals[key] = {"value": value, "goal": f"{op} {GOALS[key]:g}", "met": met}
+        target = GOALS[key.removesuffix("_random")]
+        met = None if value is None else (value <= target if op == "<=" else value >= target)
+        goals[key] = {"value": value, "goal": f"{op} {target:g}", "met": met}
     goals["zero_allocations"] = {"value": figures["allocations_in_loop"], "goal": "== 0",
                                  "met": None if figures["allocations_in_loop"] is None else figures["allocations_in_loop"] == 0}
 
@@ -107,11 +126,14 @@ def _text(s: dict) -> str:
     lines = [f"machine: {m['cpu']}, {m['cores']} cores, {m['date']} (load {m['load_average']})",
              f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)} (random states); "
              f"median {_fmt(f['c_trajectory_median_us'], ' us', 2)}, p99 {_fmt(f['c_trajectory_p99_us'], ' us', 2)} (along a simulated run)",
-             f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, p99 {_fmt(f['python_p99_us'], ' us', 2)}; "
-             f"overhead {_fmt(r['python_overhead_us'], ' us', 2)} (bare ctypes call {_fmt(f['python_raw_ctypes_median_us'], ' us', 2)})",
+             f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us_random'], ' us', 2)} "
+             f"(random states; bare ctypes call {_fmt(f['python_raw_ctypes_median_us'], ' us', 2)}); median "
+             f"{_fmt(f['python_trajectory_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us'], ' us', 2)} (along the run)",
              f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up {_fmt(r['speedup_vs_reference'], 'x')}",
-             f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
-             f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)})",
+             f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)}), "
+             f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)}) on random states; "
+             f"Python {_fmt(f['daqp_hier_trajectory_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
+             f"C {_fmt(f['daqp_hier_trajectory_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)}) along the run",
              f"pink solve_ik:             median {_fmt(f['pink_median_us'], ' us')}" + (f" ({s['pink_note']})" if s["pink_note"] else ""),
              f"compile (bridge cached):   median {_fmt(f['compile_median_s'], ' s', 2)}; cold CLI process {_fmt(f['compile_cli_cold_s'], ' s', 2)}; "
              f"bridge build {_fmt(f['bridge_build_fresh_s'] or f['bridge_build_first_run_s'], ' s')}",
@@ -129,7 +151,8 @@ def render(summary: dict, history: list[dict]) -> None:
 def _plot(s: dict) -> None:
     f = s["figures"]
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2))
-    bars = [("compiled step\n(C)", f["c_median_us"], f["c_p99_us"]),
+    bars = [("compiled step\n(C, along a run)", f["c_trajectory_median_us"], f["c_trajectory_p99_us"]),
+            ("compiled step\n(C, random states)", f["c_median_us"], f["c_p99_us"]),
             ("Controller.step\n(Python)", f["python_median_us"], f["python_p99_us"]),
             ("DAQP hier.\n(C, no kin.)", f["daqp_hier_c_median_us"], f["daqp_hier_c_p99_us"]),
             ("DAQP hier.\n(Python, no kin.)", f["daqp_hier_python_median_us"], f["daqp_hier_python_p99_us"]),
@@ -209,11 +232,15 @@ def _readme(s: dict, history: list[dict]) -> None:
         row("compiled step from C along a simulated run, p99", "c_trajectory_p99_us", " us"),
         row("Controller.step from Python, median", "python_median_us", " us"),
         row("Controller.step from Python, p99", "python_p99_us", " us"),
+        row("Controller.step from Python along a simulated run, median", "python_trajectory_median_us", " us"),
+        row("Controller.step from Python along a simulated run, p99", "python_trajectory_p99_us", " us"),
         row("bare ctypes call, median", "python_raw_ctypes_median_us", " us"),
         row("reference cascade (CasADi qpOASES, Python), median", "reference_median_us", " us", 0),
         row("reference cascade, p99", "reference_p99_us", " us", 0),
         row("DAQP hierarchical, daqp.solve from Python, median (no kinematics)", "daqp_hier_python_median_us", " us"),
         row("DAQP hierarchical, daqp_quadprog from C, median (no kinematics)", "daqp_hier_c_median_us", " us"),
+        row("DAQP hierarchical on the run's states, daqp.solve from Python, median", "daqp_hier_trajectory_python_median_us", " us"),
+        row("DAQP hierarchical on the run's states, from C, median", "daqp_hier_trajectory_c_median_us", " us"),
         row("pink solve_ik (weighted IK, not the same problem), median", "pink_median_us", " us", 0),
         row("compile to a built library (bridge cached), median", "compile_median_s", " s"),
         row("compile in a cold CLI process (imports included)", "compile_cli_cold_s", " s"),
@@ -228,12 +255,16 @@ def _readme(s: dict, history: list[dict]) -> None:
         "",
         "| goal | value | target | status |",
         "|---|---|---|---|",
-        f"| compiled step from C, median | {_fmt(f['c_median_us'], ' us', 2)} | <= 10 us | {mark('c_median_us')} |",
-        f"| compiled step from C, p99 | {_fmt(f['c_p99_us'], ' us', 2)} | <= 30 us | {mark('c_p99_us')} |",
-        f"| speed-up over the interpreted cascade | {_fmt(r['speedup_vs_reference'], 'x')} | >= 30x | {mark('speedup_vs_reference')} |",
-        f"| compiled step / DAQP hierarchical (daqp.solve) | {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)} | <= 1.5x | {mark('ratio_vs_daqp_hierarchical')} |",
-        f"| compiled step / DAQP hierarchical from C (extra) | {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)} | (<= 1.5x) | - |",
-        f"| Python overhead over the C call | {_fmt(r['python_overhead_us'], ' us', 2)} | <= 5 us | {mark('python_overhead_us')} |",
+        f"| compiled step from C, median, along a simulated run | {_fmt(f['c_trajectory_median_us'], ' us', 2)} | <= 10 us | {mark('c_median_us')} |",
+        f"| compiled step from C, p99, along a simulated run | {_fmt(f['c_trajectory_p99_us'], ' us', 2)} | <= 30 us | {mark('c_p99_us')} |",
+        f"| compiled step from C, median, random states (stress: cold starts) | {_fmt(f['c_median_us'], ' us', 2)} | <= 10 us | {mark('c_median_us_random')} |",
+        f"| compiled step from C, p99, random states (stress) | {_fmt(f['c_p99_us'], ' us', 2)} | <= 30 us | {mark('c_p99_us_random')} |",
+        f"| speed-up over the interpreted cascade (random states) | {_fmt(r['speedup_vs_reference'], 'x')} | >= 30x | {mark('speedup_vs_reference')} |",
+        f"| compiled step / DAQP hierarchical (daqp.solve), along the run | {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)} | <= 1.5x | {mark('ratio_vs_daqp_hierarchical')} |",
+        f"| compiled step / DAQP hierarchical (daqp.solve), random states | {_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)} | <= 1.5x | {mark('ratio_vs_daqp_hierarchical_random')} |",
+        f"| compiled step / DAQP hierarchical from C (extra), along the run / random | {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)} / {_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)} | (<= 1.5x) | - |",
+        f"| Python overhead over the C call, along the run | {_fmt(r['python_overhead_us'], ' us', 2)} | <= 5 us | {mark('python_overhead_us')} |",
+        f"| Python overhead over the C call, random states | {_fmt(r['python_overhead_us_random'], ' us', 2)} | <= 5 us | {mark('python_overhead_us_random')} |",
         f"| compile time, bridge cached | {_fmt(f['compile_median_s'], ' s', 2)} | <= 15 s | {mark('compile_s')} |",
         f"| allocations per step | {_fmt(f['bytes_per_step'], ' B', 0)} ({f['allocations_in_loop']} calls in {f['steps_counted']} steps) | 0 | {mark('zero_allocations')} |",
         "",
@@ -241,8 +272,12 @@ def _readme(s: dict, history: list[dict]) -> None:
         "- The C harness (`codegen/harness/step_harness.c`) is built with the library's flags and linked with the shipped "
         "`lib<prefix>.so`; it times each call with `clock_gettime` over random states (q within 90% of the limits, "
         "|K (q_v - q)| below 80% of the torque limit, `target: initial` resolved near q_v).",
+        "- The run's states: the consecutive controller inputs of a simulated Table II run (12 s), replayed in order; "
+        "the compiled step warm-starts each level from its working set of the step before, as in use. Random states "
+        "start every level cold (from the working set of the level above).",
         "- DAQP's hierarchical mode gets the level matrices and bounds evaluated beforehand: its figure excludes the "
-        "kinematics that the compiled step includes. It minimizes row-normalized violations per level, the cascade the raw ones.",
+        "kinematics that the compiled step includes; it keeps no state between calls (cold on both state sets). It "
+        "minimizes row-normalized violations per level, the cascade the raw ones plus rho |qdot|^2 in every level.",
         "- pink solves a weighted pose + posture problem with limits (no strict priorities): the user's alternative, not an equal problem."
         + (f" Skipped: {s['pink_note']}" if s["pink_note"] else ""),
         "",

@@ -32,14 +32,22 @@ class TaskValue:
 
 
 class StepResult:
-    """What one step returned: one copy of the C output, read through named views."""
+    """What one step returned: one copy of the whole C output, read through named views.
 
-    __slots__ = ("_layout", "_doubles", "_ints")
+    The copy is the output struct as float64 words (its ints sit in the words after the
+    doubles); views of the ints are made when asked for.
+    """
 
-    def __init__(self, layout: OutputLayout, doubles: np.ndarray, ints: np.ndarray) -> None:
+    __slots__ = ("_layout", "_doubles")
+
+    def __init__(self, layout: OutputLayout, words: np.ndarray) -> None:
         self._layout = layout
-        self._doubles = doubles
-        self._ints = ints
+        self._doubles = words
+
+    @property
+    def _ints(self) -> np.ndarray:
+        layout = self._layout
+        return self._doubles.view(np.intc)[2 * layout.doubles: 2 * layout.doubles + layout.levels_alloc + 2]
 
     def _field(self, name: str) -> np.ndarray:
         start, stop = self._layout.slices[name]
@@ -74,7 +82,7 @@ class StepResult:
     @property
     def raw(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole output as (doubles, ints), laid out as ``Controller.output_layout`` says."""
-        return self._doubles, self._ints
+        return self._doubles[: self._layout.doubles], self._ints
 
     @property
     def slacks(self) -> tuple[np.ndarray, ...]:
@@ -114,6 +122,12 @@ class OutputLayout:
 
 
 _ROW_FIELDS = ("slack", "sigma", "sigma_lower", "sigma_upper", "velocity_lower", "velocity_upper")
+
+
+class _Call(ctypes.Structure):
+    """``<prefix>_call`` of the generated header."""
+
+    _fields_ = [(name, ctypes.c_void_p) for name in ("workspace", "q", "q_v", "qdot_prev", "p", "out")]
 
 
 @dataclass(frozen=True)
@@ -178,7 +192,8 @@ class Controller:
         self._out = self._output_type()
         self._out_address = ctypes.addressof(self._out)
         self._layout = self.output_layout = OutputLayout.of(m)
-        self._out_doubles = np.frombuffer(self._out, dtype=np.float64, count=self._layout.doubles)
+        self._out_words = np.frombuffer(self._out, dtype=np.float64)  # the whole struct (a multiple of 8 bytes)
+        self._out_doubles = self._out_words[: self._layout.doubles]
         self._out_ints = np.frombuffer(self._out, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles)
         # Inputs live in fixed buffers whose addresses are bound into the call once: asking
         # numpy for an address, or ctypes converting one, costs microseconds per step.
@@ -186,14 +201,20 @@ class Controller:
         self._p = np.zeros(int(m["parameter_count"]))
         self._defaults(self._p.ctypes.data_as(_DOUBLE_P))
         self._p_once = np.zeros_like(self._p)  # for a step(..., params) that leaves params alone
+        self._step_call = getattr(self._lib, f"{prefix}_step_call")
+        self._step_call.argtypes = [ctypes.c_void_p]
+        self._step_call.restype = ctypes.c_int
+        self._calls: list[_Call] = []
         self._call, self._call_once = self._bound_step(self._p), self._bound_step(self._p_once)
         self._out_qdot = self._out_doubles[: self.n]
         self._params_by_name = {p["name"]: p for p in m["parameters"]}
 
     def _bound_step(self, params: np.ndarray):
-        addresses = (self._workspace, self._q.ctypes.data, self._q_v.ctypes.data, self._qdot.ctypes.data,
+        """``<prefix>_step_call`` with its argument struct filled once (one pointer per call)."""
+        call = _Call(self._workspace, self._q.ctypes.data, self._q_v.ctypes.data, self._qdot.ctypes.data,
                      params.ctypes.data, self._out_address)
-        return functools.partial(self._step, *map(ctypes.c_void_p, addresses))
+        self._calls.append(call)  # the struct must outlive the partial that points to it
+        return functools.partial(self._step_call, ctypes.c_void_p(ctypes.addressof(call)))
 
     def __del__(self) -> None:
         workspace = getattr(self, "_workspace", None)
@@ -288,4 +309,4 @@ class Controller:
             self._p_once[:] = params
             self._call_once()
         self._qdot[:] = self._out_qdot
-        return StepResult(self._layout, self._out_doubles.copy(), self._out_ints.copy())
+        return StepResult(self._layout, self._out_words.copy())
