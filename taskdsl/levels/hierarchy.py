@@ -131,17 +131,20 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
     bound = bind_tasks(spec, robot, kinematics, context)
     strategy.add_parameters(spec, parameters)
 
-    priorities = sorted({row.priority for row in bound})
+    by_priority: dict[int, list[TaskRows]] = {}
+    for row in bound:
+        by_priority.setdefault(row.priority, []).append(row)
+    task_types = {task.name: task.type for task in spec.tasks}
     ordered: list[TaskRows] = []
     tasks: list[TaskLayout] = []
     levels: list[LevelLayout] = []
     offset = 0
-    for index, priority in enumerate(priorities):
-        members = [row for row in bound if row.priority == priority]
+    for index, priority in enumerate(sorted(by_priority)):
+        members = by_priority[priority]
         start = offset
         weights: list[float] = []
         for row in members:
-            tasks.append(TaskLayout(row.name, _spec_type(spec, row.name), priority, index, offset, row.row_names, row.weight))
+            tasks.append(TaskLayout(row.name, task_types[row.name], priority, index, offset, row.row_names, row.weight))
             weights += [row.weight] * row.dim
             offset += row.dim
             ordered.append(row)
@@ -175,7 +178,3 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
     initial = ca.Function("initial", [q0, p], [ca.densify(filled)], ["q0", "p"], ["p_initial"])
 
     return Hierarchy(spec.name, robot.joint_names, controller.rate, strategy, tuple(levels), tuple(tasks), parameters, problem, initial)
-
-
-def _spec_type(spec: Spec, name: str) -> str:
-    return next(task.type for task in spec.tasks if task.name == name)

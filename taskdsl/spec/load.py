@@ -90,6 +90,8 @@ MAX_NODES = 100_000
 MAX_BYTES = 1_000_000
 # Upper bound on nesting (a spec needs about 5 levels).
 MAX_DEPTH = 50
+# libyaml's parser when PyYAML was built with it (about 10x faster on large specs; same marks).
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 _OPENING = (yaml.BlockMappingStartToken, yaml.BlockSequenceStartToken, yaml.FlowMappingStartToken, yaml.FlowSequenceStartToken)
 _CLOSING = (yaml.BlockEndToken, yaml.FlowMappingEndToken, yaml.FlowSequenceEndToken)
 
@@ -147,7 +149,7 @@ class _Loader:
         """
         depth = 0
         try:
-            for token in yaml.scan(text, Loader=yaml.SafeLoader):
+            for token in yaml.scan(text, Loader=_LOADER):
                 if isinstance(token, _OPENING):
                     depth += 1
                     if depth > MAX_DEPTH:
@@ -163,7 +165,7 @@ class _Loader:
         if self._too_deep(text):
             return None
         try:
-            root = yaml.compose(text, Loader=yaml.SafeLoader)
+            root = yaml.compose(text, Loader=_LOADER)
         except yaml.MarkedYAMLError as exc:
             mark = exc.problem_mark or exc.context_mark
             problem = exc.problem or "invalid YAML"

@@ -59,10 +59,12 @@ class ParameterTable:
     def __init__(self) -> None:
         self.parameters: list[Parameter] = []
         self._symbols: list[ca.SX] = []
+        self._by_name: dict[str, ca.SX] = {}
+        self._size = 0  # kept as blocks are added: thousands of tasks add tens of thousands
 
     @property
     def size(self) -> int:
-        return sum(p.size for p in self.parameters)
+        return self._size
 
     def add(self, name: str, default: np.ndarray | float, shape: tuple[int, int] | None = None, initial: bool = False) -> ca.SX:
         """Adds a parameter block and returns its symbol (column-major if a matrix)."""
@@ -72,8 +74,10 @@ class ParameterTable:
         value = value.reshape(shape) if value.size == shape[0] * shape[1] else np.full(shape, value.reshape(-1)[0])
         parameter = Parameter(name, self.size, shape, np.array(value, dtype=float), initial)
         self.parameters.append(parameter)
+        self._size += parameter.size
         symbol = ca.SX.sym(name.replace(".", "_"), *shape)
         self._symbols.append(symbol)
+        self._by_name.setdefault(name, symbol)
         return symbol
 
     def vector(self) -> ca.SX:
@@ -84,10 +88,7 @@ class ParameterTable:
         return np.concatenate([p.default.ravel(order="F") for p in self.parameters]) if self.parameters else np.zeros(0)
 
     def symbol(self, name: str) -> ca.SX:
-        for parameter, symbol in zip(self.parameters, self._symbols):
-            if parameter.name == name:
-                return symbol
-        raise KeyError(name)
+        return self._by_name[name]
 
 
 @dataclass

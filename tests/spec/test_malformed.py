@@ -25,7 +25,8 @@ class Case(NamedTuple):
 
 CASES = [
     Case('yaml_syntax', 'taskdsl: 1\nname: [t\ntasks: []\n', "3:6", 'YAML syntax error'),
-    Case('yaml_tab', 'taskdsl: 1\n\tname: t\n', "2:1", "YAML syntax error: found character '\\t'"),
+    # (libyaml says "found a tab character ...", PyYAML's Python scanner "found character '\t' ...")
+    Case('yaml_tab', 'taskdsl: 1\n\tname: t\n', "2:1", "YAML syntax error: found"),
     Case('two_documents', 'taskdsl: 1\n---\nname: t\n', "2:1", 'expected a single document'),
     Case('not_utf8', b'taskdsl: 1\nname: t\xff\n', "2:8", 'not UTF-8'),
     Case('empty', '', "1:1", 'empty spec'),
