@@ -99,12 +99,46 @@ def spec_diagnostics(spec: Spec) -> list[Diagnostic]:
     diagnostics += limits_diagnostics(spec.limits)
     for task in spec.tasks:
         diagnostics += task_diagnostics(task)
+    diagnostics += gain_rate_diagnostics(spec)
     diagnostics += duplicate_name_diagnostics(spec.tasks, "task")
     if spec.controller.ghc is not None:
         diagnostics += ghc_task_diagnostics(spec.controller.ghc, spec.tasks)
     if spec.scene is not None:
         diagnostics += scene_diagnostics(spec.scene)
     return diagnostics
+
+
+def gain_rate_diagnostics(spec: Spec) -> list[Diagnostic]:
+    """Gains the control rate cannot follow.
+
+    Each step moves a task by T Lambda times its distance to the bounds (T = 1 / rate), so
+    the error evolves as (I - T Lambda)^k: it diverges once an eigenvalue mu of Lambda has
+    |1 - T mu| > 1, for a scalar gain once gain > 2 rate.
+    """
+    out = _Collector()
+    rate = spec.controller.rate
+    if not _is_real(rate) or not math.isfinite(rate) or rate <= 0:
+        return out.diagnostics  # reported by controller_diagnostics
+    for task in spec.tasks:
+        try:
+            gain = np.array(task.gain, dtype=float)
+        except (TypeError, ValueError):
+            continue  # reported by task_diagnostics
+        if not np.all(np.isfinite(gain)) or gain.ndim > 2 or (gain.ndim == 2 and gain.shape[0] != gain.shape[1]):
+            continue
+        eigenvalues = np.linalg.eigvals(gain) if gain.ndim == 2 and gain.size else gain.reshape(-1)
+        if np.any(np.real(eigenvalues) < 0):
+            continue  # a negative gain: reported by task_diagnostics
+        worst = float(np.max(np.abs(1.0 - eigenvalues / rate))) if eigenvalues.size else 0.0
+        if worst > 1.0 + 1e-9:
+            largest = float(np.max(np.abs(eigenvalues)))
+            out.error(
+                task.where("gain"),
+                f"gain of task '{task.name}' ({largest:g} 1/s) is too high for the control rate {rate:g} Hz: each step "
+                f"moves the task gain/rate = {largest / rate:g} of its distance to the bounds, and above 2 it diverges; "
+                f"use at most {2 * rate:g} 1/s (a fraction of the rate in practice)",
+            )
+    return out.diagnostics
 
 
 def duplicate_name_diagnostics(records: Iterable[Any], what: str) -> list[Diagnostic]:

@@ -368,6 +368,7 @@ class _Loader:
             self.diagnostics += check.robot_diagnostics(robot, spec.base_dir)
         if controller.ghc is not None:  # task names are known only now
             self._check(check.ghc_task_diagnostics(controller.ghc, tasks))
+        self._check(check.gain_rate_diagnostics(spec))  # gains against the rate
         return spec
 
     def _check(self, diagnostics: list[Diagnostic]) -> None:

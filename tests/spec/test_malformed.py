@@ -27,6 +27,8 @@ CASES = [
     Case('yaml_syntax', 'taskdsl: 1\nname: [t\ntasks: []\n', "3:6", 'YAML syntax error'),
     # (libyaml says "found a tab character ...", PyYAML's Python scanner "found character '\t' ...")
     Case('yaml_tab', 'taskdsl: 1\n\tname: t\n', "2:1", "YAML syntax error: found"),
+    Case('gain_above_rate', 'taskdsl: 1\nname: t\ncontroller: {rate: 100 Hz}\ntasks:\n  - {name: a, type: joint_position, target: 0, gain: 500}\n',
+         "5:54", "(500 1/s) is too high for the control rate 100 Hz"),
     Case('two_documents', 'taskdsl: 1\n---\nname: t\n', "2:1", 'expected a single document'),
     Case('not_utf8', b'taskdsl: 1\nname: t\xff\n', "2:8", 'not UTF-8'),
     Case('empty', '', "1:1", 'empty spec'),

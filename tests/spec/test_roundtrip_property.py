@@ -12,6 +12,7 @@ from hypothesis import given, settings, strategies as st  # noqa: E402 - after t
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 non_negative = st.floats(min_value=0, max_value=1e6, allow_nan=False)
+gain_value = st.floats(min_value=0, max_value=2.0, allow_nan=False)  # at most 2 x the lowest rate drawn (1 Hz)
 ROWS = {"position": 3, "orientation": 3, "pose": 6, "wrench": 6}
 
 
@@ -23,7 +24,7 @@ def tasks(draw, index: int) -> TaskSpec:
     whole = bound == "target" and task_type in ("orientation", "pose")  # a rotation target is whole
     size = rows if whole else (draw(st.sampled_from([1, rows])) if rows else draw(st.integers(1, 7)))
     values = tuple(draw(st.lists(finite, min_size=size, max_size=size)))
-    gain = draw(st.one_of(non_negative, st.lists(non_negative, min_size=1, max_size=1).map(tuple)))
+    gain = draw(st.one_of(gain_value, st.lists(gain_value, min_size=1, max_size=1).map(tuple)))
     return TaskSpec(
         name=f"task{index}",
         type=task_type,
