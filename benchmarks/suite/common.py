@@ -164,64 +164,6 @@ def trajectory_states(controller, spec, robot, duration: float) -> States:
     return States(q, q_v, qdot_prev, p)
 
 
-def random_states(controller, count: int, seed: int) -> States:
-    """Random but realistic controller inputs for a compiled controller.
-
-    q is uniform within 90% of the position limits, q_v = q + d with |K d| below 80% of the
-    torque limit (the impedance's static torque stays admissible), qdot_prev is uniform within
-    half the velocity limit, and the parameters are the spec's with every ``target: initial``
-    resolved at a pose near q_v (so orientation targets are reachable ones).
-
-    Args:
-        controller: a :class:`taskdsl.runtime.Controller`.
-        count: number of states.
-        seed: seed of the generator (the suite uses fixed seeds).
-
-    Returns:
-        The states.
-    """
-    rng = np.random.default_rng(seed)
-    n = controller.n
-    lower = controller.parameter("limits.position_lower").ravel()
-    upper = controller.parameter("limits.position_upper").ravel()
-    stiffness = controller.parameter("controller.stiffness").ravel()
-    torque = controller.parameter("limits.torque").ravel()
-    velocity = controller.parameter("limits.velocity").ravel()
-    mid, half = 0.5 * (lower + upper), 0.5 * (upper - lower)
-    q = mid + 0.9 * half * rng.uniform(-1.0, 1.0, (count, n))
-    q_v = q + 0.8 * (torque / stiffness) * rng.uniform(-1.0, 1.0, (count, n))
-    qdot_prev = 0.5 * velocity * rng.uniform(-1.0, 1.0, (count, n))
-    base = controller.default_parameters()
-    p = np.empty((count, base.size))
-    for k in range(count):
-        p[k] = controller.initial_parameters(q_v[k] + rng.normal(0.0, 0.05, n), base)
-    return States(q, q_v, qdot_prev, p)
-
-
-def trajectory_states(controller, spec, robot, duration: float) -> States:
-    """The controller inputs of consecutive steps of a simulation of ``spec``.
-
-    This is how a controller is called in use: each state follows the previous one, so the
-    QP of each level starts from the working set of the step before.
-    """
-    from taskdsl.sim.run import simulate
-
-    rows: list[tuple[np.ndarray, ...]] = []
-    step = controller.step
-
-    def recording_step(q, q_v, params=None):
-        rows.append((np.array(q), np.array(q_v), controller.qdot_prev.copy(), controller.params.copy()))
-        return step(q, q_v, params)
-
-    controller.step = recording_step
-    try:
-        simulate(spec, controller, robot, duration=duration, progress=False)
-    finally:
-        controller.step = step
-    q, q_v, qdot_prev, p = (np.array(column) for column in zip(*rows))
-    return States(q, q_v, qdot_prev, p)
-
-
 # -- statistics and results ------------------------------------------------------------
 def stats_us(times_ns) -> dict:
     """Median, p99 and friends of per-call times, in microseconds."""

@@ -38,20 +38,20 @@ class StepResult:
     doubles); views of the ints are made when asked for.
     """
 
-    __slots__ = ("_layout", "_doubles")
+    __slots__ = ("_layout", "_words")
 
     def __init__(self, layout: OutputLayout, words: np.ndarray) -> None:
         self._layout = layout
-        self._doubles = words
+        self._words = words
 
     @property
     def _ints(self) -> np.ndarray:
         layout = self._layout
-        return self._doubles.view(np.intc)[2 * layout.doubles: 2 * layout.doubles + layout.levels_alloc + 2]
+        return self._words.view(np.intc)[2 * layout.doubles: 2 * layout.doubles + layout.levels_alloc + 2]
 
     def _field(self, name: str) -> np.ndarray:
         start, stop = self._layout.slices[name]
-        return self._doubles[start:stop]
+        return self._words[start:stop]
 
     qdot_v = property(lambda self: self._field("qdot_v"))
     slack = property(lambda self: self._field("slack"))
@@ -82,7 +82,7 @@ class StepResult:
     @property
     def raw(self) -> tuple[np.ndarray, np.ndarray]:
         """The whole output as (doubles, ints), laid out as ``Controller.output_layout`` says."""
-        return self._doubles[: self._layout.doubles], self._ints
+        return self._words[: self._layout.doubles], self._ints
 
     @property
     def slacks(self) -> tuple[np.ndarray, ...]:

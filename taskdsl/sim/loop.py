@@ -108,7 +108,8 @@ def _functions() -> ctypes.CDLL:
 
 
 def _address(a: np.ndarray) -> int:
-    assert a.flags.c_contiguous
+    if not a.flags.c_contiguous:
+        raise ValueError("the simulation loop writes rows in place: it needs C-contiguous arrays")
     return a.ctypes.data
 
 
@@ -132,7 +133,7 @@ class ImpedanceLoop:
     """
 
     def __init__(self, arm, controller, steps: int, q_v0: np.ndarray, *, record=None, raw=None) -> None:
-        self.arm = arm
+        self.arm, self.controller = arm, controller  # both own memory the C side points into
         n = len(q_v0)
         self.period = arm.period
         # NaN-filled, which also maps every page now: np.zeros would leave that to the loop's
@@ -169,6 +170,9 @@ class ImpedanceLoop:
                 native.function, native.workspace, native.qdot_prev, native.params, native.out)
             if raw is not None:
                 out_doubles, out_ints = raw
+                if out_doubles.shape != (steps, native.doubles) or out_ints.shape != (steps, native.ints) \
+                        or out_doubles.dtype != np.float64 or out_ints.dtype != np.intc:
+                    raise ValueError("raw output rows do not match the controller's output layout")
                 s.out_doubles, s.out_ints, s.out_ints_offset = native.doubles, native.ints, native.ints_offset
                 s.log_out, s.log_out_ints = self._kept(out_doubles), self._kept(out_ints)
         else:
