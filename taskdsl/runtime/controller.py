@@ -135,7 +135,7 @@ class NativeStep:
     """What C code needs to call a controller's ``step`` itself (addresses as ints).
 
     The buffers are the controller's own: ``qdot_prev`` must be updated from ``out``'s first
-    ``n`` doubles after each call (as :meth:`Controller.step` does), ``params`` is what
+    ``n`` doubles after each call (as ``<prefix>_step_call`` does), ``params`` is what
     :attr:`Controller.params` shows. ``out`` holds ``doubles`` doubles (laid out as
     :attr:`Controller.output_layout` says), then ``ints`` ints from byte ``ints_offset``.
     """
@@ -206,7 +206,6 @@ class Controller:
         self._step_call.restype = ctypes.c_int
         self._calls: list[_Call] = []
         self._call, self._call_once = self._bound_step(self._p), self._bound_step(self._p_once)
-        self._out_qdot = self._out_doubles[: self.n]
         self._params_by_name = {p["name"]: p for p in m["parameters"]}
 
     def _bound_step(self, params: np.ndarray):
@@ -308,5 +307,4 @@ class Controller:
         else:
             self._p_once[:] = params
             self._call_once()
-        self._qdot[:] = self._out_qdot
         return StepResult(self._layout, self._out_words.copy())
