@@ -529,13 +529,6 @@ def test_gain_matrix_on_a_range_task_is_a_located_error(tmp_path):
     assert result.status == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="DAQP false infeasibility (templates/cascade.c.j2 solve_level): level 2 (a wrench task on link4 with "
-    "gain 0, i.e. bounds 0 <= A qdot - s <= 0, always feasible) returns exit flag -1 even after the widened "
-    "retry with rho = 1e-6 and rows of norm ~1e3; qpOASES solves the same level. On this random spec 5 of "
-    "12 states fail; README calls it rare",
-)
 def test_badly_scaled_feasible_level_is_solved(tmp_path):
     from taskdsl.runtime.reference import ReferenceSolver
 
@@ -545,8 +538,17 @@ def test_badly_scaled_feasible_level_is_solved(tmp_path):
     q, q_v, qdot_prev, params = random_state(controller, np.random.default_rng(88), controller.params.copy())
     controller.qdot_prev = qdot_prev.copy()
     result = controller.step(q, q_v, params)
-    assert reference.solve(q, q_v, qdot_prev, params).status == 0
+    expected = reference.solve(q, q_v, qdot_prev, params)
+    assert expected.status == 0
+    # DAQP reports level 2 infeasible; the second retry (rho raised) solves it, flagged.
     assert result.status == 0, result.level_status
+    assert result.level_status[1] > 10
+    # What the retry keeps: the joint bounds and level 1's optimum (strict priority).
+    assert np.all(result.qdot_v >= result.joint_velocity_lower - 1e-12)
+    assert np.all(result.qdot_v <= result.joint_velocity_upper + 1e-12)
+    first = controller.manifest["levels"][0]
+    rows = slice(first["offset"], first["offset"] + first["dim"])
+    assert np.allclose(result.slack[rows], expected.slack[rows], atol=1e-6, rtol=1e-6)
 
 
 @pytest.mark.xfail(
