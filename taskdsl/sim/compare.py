@@ -21,8 +21,8 @@ Measures, per strategy (all computed from the simulation log):
   virtual joints: :math:`\\sum_i \\int_0^{t_N} |\\dddot q_{v,i}|\\,dt` (rad/s^2), with
   :math:`\\dddot q_v = \\ddot{\\dot q}_v` the second backward difference of the logged
   ``qdot_v`` over T^2, the arm at rest before t = 0;
-* the **median compiled step time**: the generated ``<prefix>_step`` called through its raw
-  ctypes handle (``Controller._step``, no Python-side copies) once per logged state, in the
+* the **median compiled step time**: the generated ``<prefix>_step_call`` (the step with its
+  arguments bound once; no Python-side copies inside the timing) once per logged state, in the
   logged order after a ``reset``; the smallest median of three replays (a shared machine
   slows single calls); the time includes the ctypes call overhead (< 1 us).
 
@@ -183,7 +183,7 @@ class Comparison:
                     "inside_fraction": f"fraction of control steps with every row within {ENTER_ABS_TOL:g} + {ENTER_REL_TOL:g} max|bound| of [min, max]",
                     "violations": "largest violation of each hard joint limit over the run (0: kept): " + ", ".join(f"{k} [{u}]" for k, u in _LIMIT_UNITS.items()),
                     "jerk": "sum over joints of the integral of |d^3 q_v/dt^3| = |d^2 qdot_v/dt^2| dt (rad/s^2), from the logged qdot_v, at rest before t = 0",
-                    "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step over the logged states, smallest of 3 replays (microseconds)",
+                    "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step_call over the logged states, smallest of 3 replays (microseconds)",
                 },
                 "strategies": [
                     {
@@ -237,7 +237,7 @@ class Comparison:
             "position and velocity of q_v / qdot_v, acceleration (qdot_v[k] - qdot_v[k-1]) / T, static torque K (q_v - q).",
             "- joint jerk: sum over joints of the integral of |d^3 q_v / dt^3| = |d^2 qdot_v / dt^2| over the run "
             "(second backward difference of the logged qdot_v, at rest before t = 0), as in Liu, Tan & Padois, Figs. 11/14.",
-            "- median step: median time of one raw ctypes call of the generated `<prefix>_step` (`Controller._step`), "
+            "- median step: median time of one raw ctypes call of the generated `<prefix>_step_call` (the step, its arguments bound once), "
             "replayed over the logged states after a reset (smallest median of 3 replays); includes the ctypes call overhead.",
         ]
         return "\n".join(lines)
@@ -354,7 +354,7 @@ def median_step_time(controller, log: SimLog, repeats: int = 3) -> float:
     """Median time of the generated ``<prefix>_step``, microseconds, over the logged states.
 
     The controller is reset at the log's first ``q`` (for a scheduled strategy this restarts
-    its clock) and the raw ctypes function is called with each logged ``(q, q_v)`` and the
+    its clock) and the bound C entry (``<prefix>_step_call``) is called with each logged ``(q, q_v)`` and the
     previous logged ``qdot_v``, in the logged order, with the controller's parameters. The
     replay runs ``repeats`` times and the smallest median is returned, which keeps other
     processes on a shared machine from inflating the figure.
