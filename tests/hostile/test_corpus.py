@@ -105,6 +105,16 @@ def assert_located(path: Path, stderr: str, expect: str) -> None:
         assert any(expect in line for line in lines), f"no message contains {expect!r}: {lines[:3]}"
 
 
+def assert_validate_refuses(path: Path, expect: str) -> str:
+    """``taskdsl validate path``: exit 2, located messages (one containing ``expect``), in
+    time. Returns stdout."""
+    status, stdout, stderr, seconds = run_cli(["validate", str(path)])
+    assert status == 2
+    assert_located(path, stderr, expect)
+    assert seconds < TIME_LIMIT, f"{seconds:.2f} s"
+    return stdout
+
+
 @pytest.fixture(scope="module", autouse=True)
 def warm():
     """Import every layer and load the robot model once, so that the timings are of the checks."""
@@ -120,12 +130,7 @@ def test_corpus_is_large_and_described():
 
 @pytest.mark.parametrize("path", corpus_params())
 def test_validate_refuses_with_located_errors(path):
-    _, expect = header(path)
-    status, stdout, stderr, seconds = run_cli(["validate", str(path)])
-    assert status == 2
-    assert stdout == ""
-    assert_located(path, stderr, expect)
-    assert seconds < TIME_LIMIT, f"{seconds:.2f} s"
+    assert assert_validate_refuses(path, header(path)[1]) == ""
 
 
 @pytest.mark.parametrize("path", corpus_params())
@@ -186,19 +191,13 @@ def test_gigantic_file_is_refused_quickly(tmp_path):
             f.write(chunk)
         f.write("0]\n")
     assert path.stat().st_size >= GIGANTIC_MB * 1_000_000
-    status, _, stderr, seconds = run_cli(["validate", str(path)])
-    assert status == 2
-    assert_located(path, stderr, "-")
-    assert seconds < TIME_LIMIT
+    assert_validate_refuses(path, "-")
 
 
 def test_utf16_file_is_refused(tmp_path):
     path = tmp_path / "utf16.yaml"
     path.write_bytes("taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\n".encode("utf-16"))
-    status, _, stderr, seconds = run_cli(["validate", str(path)])
-    assert status == 2
-    assert_located(path, stderr, "not UTF-8")
-    assert seconds < TIME_LIMIT
+    assert_validate_refuses(path, "not UTF-8")
 
 
 def test_overlong_spec_name_is_a_located_error(tmp_path):
