@@ -9,7 +9,6 @@ says what is wrong and what is allowed, at ``file:line:col``. Nothing is ever ev
 from __future__ import annotations
 
 import math
-
 import os
 from collections.abc import Callable
 from pathlib import Path

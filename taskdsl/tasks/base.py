@@ -234,11 +234,11 @@ class Task:
                 )
             sides.append(array)
         box_lower, box_upper = sides
-        positive, negative = np.where(selection > 0, selection, 0.0), np.where(selection < 0, selection, 0.0)
-
-        def image(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # sum_j S+_ij a_j + S-_ij b_j, 0 * inf = 0
-            return np.array([sum(pj * aj for pj, aj in zip(p, a) if pj) + sum(nj * bj for nj, bj in zip(n, b) if nj)
-                             for p, n in zip(positive, negative)])
+        def image(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            """sum_j S_ij (a_j where S_ij > 0, b_j where S_ij < 0); entries with S_ij = 0 add 0."""
+            with np.errstate(invalid="ignore"):  # 0 * inf in the branch np.where drops
+                terms = np.where(selection > 0, selection * a, np.where(selection < 0, selection * b, 0.0))
+            return terms.sum(axis=1)
 
         return image(box_lower, box_upper), image(box_upper, box_lower)
 
