@@ -48,6 +48,7 @@ MAX_TIMESTEP = 0.001  # s; the simulation must step at least as fast as 1 kHz
 ORTHONORMAL_TOLERANCE = 1e-9
 # Names become C identifiers and file names: keep them short enough for both.
 IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
+IDENTIFIER_RULE = "an identifier (letters, digits, _; at most 64)"  # what IDENTIFIER allows, for messages
 
 
 class _Collector:
@@ -90,7 +91,7 @@ def spec_diagnostics(spec: Spec) -> list[Diagnostic]:
     if spec.version != FORMAT_VERSION:
         out.error(spec.loc, f"unsupported format version {spec.version!r}; this taskdsl reads version {FORMAT_VERSION}")
     if not isinstance(spec.name, str) or not IDENTIFIER.match(spec.name):
-        out.error(spec.loc, f"spec name must be an identifier (letters, digits, _; at most 64), got {spec.name!r}")
+        out.error(spec.loc, f"spec name must be {IDENTIFIER_RULE}, got {spec.name!r}")
     if not spec.tasks:
         out.error(spec.loc, "a spec needs at least one task under 'tasks'")
     diagnostics = out.diagnostics
@@ -325,7 +326,7 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
     out = _Collector()
     label = f"task '{task.name}'"
     if not isinstance(task.name, str) or not IDENTIFIER.match(task.name):
-        out.error(task.where("name"), f"task name must be an identifier (letters, digits, _; at most 64), got {task.name!r}")
+        out.error(task.where("name"), f"task name must be {IDENTIFIER_RULE}, got {task.name!r}")
     if task.type not in TASK_TYPES:
         out.error(task.where("type"), f"unknown task type {task.type!r} in {label}; {one_of(str(task.type), TASK_TYPES)}")
         return out.diagnostics
@@ -521,7 +522,7 @@ def _tool(out: _Collector, tool: ToolSpec) -> None:
 
 def _obstacle(out: _Collector, obstacle: ObstacleSpec) -> None:
     if not isinstance(obstacle.name, str) or not IDENTIFIER.match(obstacle.name):
-        out.error(obstacle.where("name"), f"obstacle name must be an identifier (letters, digits, _; at most 64), got {obstacle.name!r}")
+        out.error(obstacle.where("name"), f"obstacle name must be {IDENTIFIER_RULE}, got {obstacle.name!r}")
     if obstacle.type not in OBSTACLE_TYPES:
         out.error(obstacle.where("type"), f"unknown obstacle type {obstacle.type!r}; {one_of(str(obstacle.type), OBSTACLE_TYPES)}")
     _sized(out, obstacle, "position", obstacle.position, 3, "obstacle position (x, y, z)")

@@ -351,7 +351,7 @@ class _Loader:
             node = entries["name"][1]
             name = self.string(node, "spec name") or ""
             if name and not check.IDENTIFIER.match(name):
-                self.error(node, f"spec name must be an identifier (letters, digits, _; at most 64), got {name!r}")
+                self.error(node, f"spec name must be {check.IDENTIFIER_RULE}, got {name!r}")
         robot = self._robot(entries["robot"][1]) if "robot" in entries else RobotSpec()
         controller = self._controller(entries["controller"][1]) if "controller" in entries else ControllerSpec()
         limits = self._limits(entries["limits"][1]) if "limits" in entries else LimitsSpec()
