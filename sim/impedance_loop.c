@@ -39,8 +39,7 @@ typedef struct {
     const int *qpos_adr, *dof_adr, *actuator, *mass_diag; /* mass_diag: M_ii in data->M */
     const double *stiffness, *damping_factor;             /* K, 2 zeta sqrt(K) */
     double period, max_speed;
-    const int *fatal_warnings;
-    int fatal_count, sensor_adr; /* sensor_adr < 0: no tool sensors */
+    int sensor_adr; /* < 0: no tool sensors */
     /* the controller */
     controller_step step;
     void *workspace;
@@ -53,25 +52,25 @@ typedef struct {
     double *log_q, *log_qdot, *log_q_v, *log_tau, *log_sensors, *log_out;
     int *log_out_ints;
     /* results of the last call */
-    int rows, commanded, failure;
-    double failure_detail;
+    int rows, commanded;
+    double failure_detail; /* of the failure returned last */
     int abort; /* set by a step function that cannot answer */
-    int warning_counts[8];
+    int warning_counts[3];
 } ImpedanceLoop;
+
+/* MuJoCo warnings that mean the state is no longer trustworthy (MuJoCo resets it). */
+static const int FATAL_WARNINGS[3] = {mjWARN_BADQACC, mjWARN_BADQPOS, mjWARN_BADQVEL};
 
 /* The first fatal MuJoCo warning raised since impedance_loop_arm, or -1. */
 static int fatal_warning(const ImpedanceLoop *s) {
-    for (int i = 0; i < s->fatal_count; ++i) {
-        int w = s->fatal_warnings[i];
-        if (s->data->warning[w].number > s->warning_counts[i]) return w;
-    }
+    for (int i = 0; i < 3; ++i)
+        if (s->data->warning[FATAL_WARNINGS[i]].number > s->warning_counts[i]) return FATAL_WARNINGS[i];
     return -1;
 }
 
 /* Remember MuJoCo's warning counts (after a reset): only new warnings stop a run. */
 void impedance_loop_arm(ImpedanceLoop *s) {
-    for (int i = 0; i < s->fatal_count && i < 8; ++i)
-        s->warning_counts[i] = s->data->warning[s->fatal_warnings[i]].number;
+    for (int i = 0; i < 3; ++i) s->warning_counts[i] = s->data->warning[FATAL_WARNINGS[i]].number;
 }
 
 /* Runs control steps k0 .. k1 - 1. Returns LOOP_OK or the failure code; s->rows is the
@@ -81,7 +80,6 @@ int impedance_loop_run(ImpedanceLoop *s, int k0, int k1) {
     const int n = s->n;
     mjData *d = s->data;
     double *qdot_v = (double *)s->out;
-    s->failure = LOOP_OK;
     for (int k = k0; k < k1; ++k) {
         double *q = s->log_q + (size_t)k * n, *qdot = s->log_qdot + (size_t)k * n;
         double *q_v = s->log_q_v + (size_t)k * n, *q_v_next = q_v + n, *tau = s->log_tau + (size_t)k * n;
@@ -100,23 +98,21 @@ int impedance_loop_run(ImpedanceLoop *s, int k0, int k1) {
                    (size_t)s->out_ints * sizeof(int));
         s->rows = k + 1;
         if (s->abort) {
-            s->failure = LOOP_CONTROLLER_FAILED;
-            return s->failure;
+            return LOOP_CONTROLLER_FAILED;
         }
         double norm = 0.0;
         for (int i = 0; i < n; ++i) norm += qdot_v[i] * qdot_v[i];
         if (!isfinite(norm)) {
-            s->failure = LOOP_CONTROLLER_NOT_FINITE;
             s->failure_detail = status;
-            return s->failure;
+            return LOOP_CONTROLLER_NOT_FINITE;
         }
         memcpy(s->qdot_prev, qdot_v, (size_t)n * sizeof(double));
 
         for (int i = 0; i < n; ++i) {
             q_v_next[i] = q_v[i] + s->period * qdot_v[i];
             double damping = s->damping_factor[i] * sqrt(d->M[s->mass_diag[i]]);
-            double tau_static = s->stiffness[i] * (q_v_next[i] - d->qpos[s->qpos_adr[i]]);
-            tau[i] = tau_static - damping * d->qvel[s->dof_adr[i]] + d->qfrc_bias[s->dof_adr[i]];
+            double tau_static = s->stiffness[i] * (q_v_next[i] - q[i]);
+            tau[i] = tau_static - damping * qdot[i] + d->qfrc_bias[s->dof_adr[i]];
             d->ctrl[s->actuator[i]] = tau[i];
         }
         s->commanded = k + 1;
@@ -127,17 +123,15 @@ int impedance_loop_run(ImpedanceLoop *s, int k0, int k1) {
         int warning = fatal_warning(s);
         if (warning >= 0 || d->time <= start) {
             s->failure_detail = warning >= 0 ? warning : mjWARN_BADQACC;
-            s->failure = LOOP_MUJOCO_WARNING;
-            return s->failure;
+            return LOOP_MUJOCO_WARNING;
         }
         double speed = 0.0;
         for (int i = 0; i < n; ++i) speed += d->qvel[s->dof_adr[i]] * d->qvel[s->dof_adr[i]];
         if (!(speed <= s->max_speed * s->max_speed)) {
             int finite = isfinite(speed);
             for (int i = 0; i < n && finite; ++i) finite = isfinite(d->qpos[s->qpos_adr[i]]);
-            s->failure = finite ? LOOP_TOO_FAST : LOOP_STATE_NOT_FINITE;
             s->failure_detail = sqrt(speed);
-            return s->failure;
+            return finite ? LOOP_TOO_FAST : LOOP_STATE_NOT_FINITE;
         }
     }
     return LOOP_OK;

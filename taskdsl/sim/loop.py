@@ -33,12 +33,6 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c11", "-ffp-contract=off")
 #: Joint speeds (Euclidean norm of qdot, rad/s) above this mean the simulation blew up;
 #: the LWR's fastest joint is rated at 3.6 rad/s, so nothing sane comes near it.
 MAX_JOINT_SPEED = 50.0
-# MuJoCo warnings that mean the state is no longer trustworthy.
-FATAL_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-)
 _LOOP_OK, _NOT_FINITE, _ABORTED, _WARNING, _STATE_NOT_FINITE, _TOO_FAST = range(6)
 
 _P = ctypes.c_void_p
@@ -52,13 +46,13 @@ class _Loop(ctypes.Structure):
         ("model", _P), ("data", _P), ("n", ctypes.c_int), ("substeps", ctypes.c_int),
         ("qpos_adr", _P), ("dof_adr", _P), ("actuator", _P), ("mass_diag", _P),
         ("stiffness", _P), ("damping_factor", _P), ("period", ctypes.c_double), ("max_speed", ctypes.c_double),
-        ("fatal_warnings", _P), ("fatal_count", ctypes.c_int), ("sensor_adr", ctypes.c_int),
+        ("sensor_adr", ctypes.c_int),
         ("step", _P), ("workspace", _P), ("qdot_prev", _P), ("params", _P), ("out", _P),
         ("out_doubles", ctypes.c_int), ("out_ints", ctypes.c_int), ("out_ints_offset", ctypes.c_int),
         ("log_q", _P), ("log_qdot", _P), ("log_q_v", _P), ("log_tau", _P), ("log_sensors", _P),
         ("log_out", _P), ("log_out_ints", _P),
-        ("rows", ctypes.c_int), ("commanded", ctypes.c_int), ("failure", ctypes.c_int),
-        ("failure_detail", ctypes.c_double), ("abort", ctypes.c_int), ("warning_counts", ctypes.c_int * 8),
+        ("rows", ctypes.c_int), ("commanded", ctypes.c_int),
+        ("failure_detail", ctypes.c_double), ("abort", ctypes.c_int), ("warning_counts", ctypes.c_int * 3),
     ]
 
 
@@ -159,7 +153,6 @@ class ImpedanceLoop:
         s.mass_diag = ints((model.M_rowadr + model.M_rownnz - 1)[scene.dof_adr])
         s.stiffness, s.damping_factor = doubles(arm.K), doubles(arm.damping_factor)
         s.period, s.max_speed = self.period, MAX_JOINT_SPEED
-        s.fatal_warnings, s.fatal_count = ints([int(w) for w in FATAL_WARNINGS]), len(FATAL_WARNINGS)
         s.sensor_adr = scene.tool_sensor_adr if scene.tool_site >= 0 else -1
         s.log_q, s.log_qdot, s.log_q_v = _address(self.q), _address(self.qdot), _address(self.q_v)
         s.log_tau, s.log_sensors = _address(self.tau), _address(self.sensors)
@@ -231,7 +224,7 @@ class ImpedanceLoop:
         if failure == _LOOP_OK:
             return
         if failure == _ABORTED:
-            error, self._error = self._error, None
+            error, self._error, s.abort = self._error, None, 0
             raise error
         if failure == _NOT_FINITE:
             raise SimulationError(
