@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from taskdsl import pipeline
     from taskdsl.model import load_robot
+    from taskdsl.sim.compare import median_step_time
     from taskdsl.sim.run import simulate
     from taskdsl.sim.scene import build_scene
 
@@ -86,17 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     steps = len(log)
     step_s = min(r["wall_time_s"] for r in runs) / steps
 
-    # Split one control step: the controller replayed on logged states, and the physics.
-    q, q_v = log["q"], log["q_v"]
-    controller.reset(q[0])
-    q_in, q_v_in, call = controller._q, controller._q_v, controller._call  # the bound C call
-
-    def bare_step(i: int) -> None:
-        q_in[:] = q[i % steps]
-        q_v_in[:] = q_v[i % steps]
-        call()
-
-    ctrl_s = _per_call(bare_step, min(steps, 2000))
+    # For scale: the controller's bound C call replayed on the logged states (the replay
+    # `taskdsl compare` times), and the physics of one period.
+    q = log["q"]
+    ctrl_s = median_step_time(controller, log) * 1e-6
     scene = build_scene(spec, robot, control_rate=controller.rate)
     model = scene.model
     data = mujoco.MjData(model)

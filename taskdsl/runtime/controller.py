@@ -180,8 +180,6 @@ class Controller:
         self._destroy = getattr(self._lib, f"{prefix}_destroy")
         self._destroy.argtypes = [ctypes.c_void_p]
         self._step = getattr(self._lib, f"{prefix}_step")
-        self._step.argtypes = [ctypes.c_void_p] * 6
-        self._step.restype = ctypes.c_int
         self._defaults = getattr(self._lib, f"{prefix}_default_parameters")
         self._defaults.argtypes = [_DOUBLE_P]
         self._initial = getattr(self._lib, f"{prefix}_initial_parameters")
