@@ -29,11 +29,10 @@ Checks, written to ``benchmarks/results/long_sim.json`` with the measured values
 * memory flat, sampled every simulated second after the first 10 % of the run (imports,
   log allocation, warm-up): the Python heap (tracemalloc: every object and numpy array
   allocated) grows by at most :data:`PYTHON_HEAP_GROWTH_LIMIT_KB`, and the resident set
-  size by at most :data:`RSS_BYTES_PER_STEP_LIMIT` bytes per step. The resident set may
-  grow a little, linearly: the simulation log is allocated up front, and its
-  zero-initialised arrays (the controller's raw integer outputs, the contact sensor rows)
-  are mapped page by page as rows are written (~72 B per step; 0 when the allocator reuses
-  pages of an earlier run). The compiled step itself allocates nothing
+  size by at most :data:`RSS_BYTES_PER_STEP_LIMIT` bytes per step. The simulation log and
+  the loop's rows are allocated and filled up front (every page mapped before the run;
+  ``np.zeros`` would map them as rows are written), so nothing should grow. The compiled
+  step itself allocates nothing
   (tests/codegen/test_no_allocation.py).
 
 ``tests/sim/test_long_run.py`` runs the same checks for 20 s in CI.
@@ -74,9 +73,8 @@ CONTACT = 8.0  # s of each cycle with the target inside the wall
 CONTACT_TARGET = (0.8, 0.0, 0.3)  # m, the spec's reach target (inside the wall)
 RELEASE_TARGET = (0.52, 0.1, 0.45)  # m, 0.13 m in front of the wall face (x = 0.65 m)
 RELEASE_FORCE_MIN = -1000.0  # N: the force window while released (no contact required)
-# Resident memory may grow by the first touch of the log's zero-initialised rows (np.zeros
-# pages are mapped lazily: the raw integer outputs and the contact sensor rows, ~72 B per
-# step today); anything else kept per step would add more than this.
+# Resident memory growth allowed per step: the log is mapped up front, so this is margin
+# for the allocator; anything kept per step would exceed it.
 RSS_BYTES_PER_STEP_LIMIT = 128
 PYTHON_HEAP_GROWTH_LIMIT_KB = 256  # tracemalloc: objects and arrays allocated after the first 10 %
 SAMPLE_EVERY = 1.0  # s of simulated time between RSS samples

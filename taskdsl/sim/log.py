@@ -206,7 +206,8 @@ class LogBuffer:
         self._output_layout = output_layout if self._layout is not None else None
         if self._output_layout is not None:
             self._raw_doubles = np.full((steps, output_layout.doubles), math.nan)
-            self._raw_ints = np.zeros((steps, output_layout.levels_alloc + 2), dtype=np.intc)
+            # np.full, not np.zeros: the pages are mapped now, not as the loop writes rows.
+            self._raw_ints = np.full((steps, output_layout.levels_alloc + 2), 0, dtype=np.intc)
         self._task_keys: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
         self._slacks: list[np.ndarray] = []
         self._status: list[int] = []
