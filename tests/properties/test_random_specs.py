@@ -481,7 +481,42 @@ THREE_LINK_WRENCH = Spec(
     controller=ControllerSpec(rate=1000.0, stiffness=(350.0,), regularization=0.0),
 )
 
+# Found by Hypothesis 6.173 (issue 11): the examples drawn depend on the library's version, so
+# these two are kept here for good. A level of six wrench rows (a full SPD gain matrix, weight
+# 10) under two hard rows with rho = 0: DAQP called 7 of 12 states infeasible in the slack
+# form. A single level of 14 equality rows: DAQP called a point 6e-5 above the optimum solved.
+# Both are solved since the cascade condenses equality rows and checks every answer (KKT).
+WRENCH_GAIN_MATRIX_UNDER_HARD_ROWS = Spec(
+    name="prop_lwr4",
+    tasks=(
+        TaskSpec(name="t0_joint_position", type="joint_position", priority=2, subspace=("joint4",), target="initial", gain=0.1),
+        TaskSpec(name="t1_wrench", type="wrench", priority=3, frame="link5", target="initial", weight=10.0, gain=(
+            (13.555406451699668, -5.99837760352243, 5.417689627784228, 8.043742181475045, -4.766289975992058, 0.6626824086683684),
+            (-5.99837760352243, 10.636215693793751, -1.6948594835166773, -3.879060482241726, 3.2045447193423455, 2.8386437071207853),
+            (5.417689627784228, -1.6948594835166773, 11.189425526906161, 0.737335475287656, 2.037559876759935, -0.5622352579060608),
+            (8.043742181475045, -3.879060482241726, 0.737335475287656, 8.368246795383772, -6.007920935741639, 0.5782518687311695),
+            (-4.766289975992058, 3.2045447193423455, 2.037559876759935, -6.007920935741639, 9.997260806682739, -1.0258547572771812),
+            (0.6626824086683684, 2.8386437071207853, -0.5622352579060608, 0.5782518687311695, -1.0258547572771812, 5.267412052193295))),
+        TaskSpec(name="t2_expression", type="expression", priority=1, target=(0.5,), gain=2.9070862361716707,
+                 expr="atan2(position(tool).y, position(tool).x + 3)"),
+    ),
+    controller=ControllerSpec(rate=1000.0, stiffness=(301.5300035284892,), regularization=0.0),
+    limits=LimitsSpec(velocity=(0.4117566361453959,)),
+)
+FOURTEEN_EQUALITY_ROWS = Spec(
+    name="prop_lwr4",
+    tasks=(
+        TaskSpec(name="t0_joint_position", type="joint_position", priority=1, target="initial", gain=1.0),
+        TaskSpec(name="t1_wrench", type="wrench", priority=1, frame="tool", target="initial", gain=1.0, weight=10.0),
+        TaskSpec(name="t2_expression", type="expression", priority=1, target=(0.0,), gain=1.0,
+                 expr="position(tool).z - position(link4).z"),
+    ),
+    controller=ControllerSpec(rate=500.0, stiffness=(50.0,), regularization=0.0),
+)
+
 test_random_lwr4_specs = example(spec=LINK7_MATRIX_SUBSPACE, seed=87)(test_random_lwr4_specs)
+test_random_lwr4_specs = example(spec=WRENCH_GAIN_MATRIX_UNDER_HARD_ROWS, seed=909)(test_random_lwr4_specs)
+test_random_lwr4_specs = example(spec=FOURTEEN_EQUALITY_ROWS, seed=0)(test_random_lwr4_specs)
 test_random_lwr4_specs = example(spec=WRENCH_ON_INNER_LINKS, seed=88)(test_random_lwr4_specs)
 test_random_three_link_specs = example(spec=THREE_LINK_WRENCH, seed=198)(test_random_three_link_specs)
 
@@ -551,14 +586,11 @@ def test_badly_scaled_feasible_level_is_solved(tmp_path):
     assert np.allclose(result.slack[rows], expected.slack[rows], atol=1e-6, rtol=1e-6)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="DAQP returns a suboptimal point with exit flag 1 on a badly scaled single level (rho = 0 -> 1e-6, "
-    "slack weight 10, rows of norm ~1e4 from a wrench task's (J^T)^+ K, joint velocity bounds active): its cost "
-    "1/2 rho|qdot|^2 + 1/2 sum w s^2 is 4.5e-4 (relative) above the optimum qpOASES finds, so the strict-priority "
-    "property fails at the top level (found by the random specs, reduced to one task)",
-)
 def test_badly_scaled_level_is_solved_to_optimality(tmp_path):
+    """A single level (rho = 0 -> 1e-6, slack weight 10, six wrench rows of norm up to ~1e4, joint
+    velocity bounds active). DAQP used to call a point 4.5e-4 (relative cost) above the optimum
+    solved; now that answer fails the optimality check, and the level is solved with rho
+    raised for it (flagged + 10), which changes this cost by ~1e-16."""
     from taskdsl.runtime.reference import ReferenceSolver
 
     spec = Spec(name="suboptimal", tasks=(TaskSpec(name="hold", type="wrench", frame="tool", target=(0.013,), gain=42.35, weight=10.0),),
@@ -581,4 +613,5 @@ def test_badly_scaled_level_is_solved_to_optimality(tmp_path):
         return 0.5 * rho * qdot @ qdot + 0.5 * 10.0 * s @ s
 
     assert result.status == 0 and expected.status == 0
+    assert result.level_status[0] in (1, 11), result.level_status
     assert cost(result.qdot_v) <= cost(expected.qdot_v) * (1 + 1e-8)
