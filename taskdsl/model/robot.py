@@ -8,6 +8,7 @@ digest that later stages use to reuse cached output. The symbolic side is in
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import xml.etree.ElementTree as ET
@@ -19,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from taskdsl.errors import Location, SpecError
+from taskdsl.files import read_user_file
 from taskdsl.resources import robots_dir
 from taskdsl.spec.types import RobotSpec
 
@@ -42,6 +44,17 @@ _SUPPORTED_JOINTS = frozenset(
         "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
     }
 )
+
+#: Largest URDF accepted, bytes (read by bytes: a device's st_size says nothing). Real arms
+#: have URDFs of 5-100 kB (lwr4.urdf: 8 kB); meshes are separate files.
+MAX_URDF_BYTES = 10_000_000
+#: Most movable (revolute or prismatic) joints accepted. The C++ bridge's memory and time grow
+#: with joints cubed: 64 joints take about 1 s and 120 MB, 128 take 5 s and 665 MB, 200 take
+#: 76 s and 2.3 GB, 500 exhaust 24 GB. Arms have 6-7 joints, humanoids with hands about 60.
+MAX_JOINTS = 64
+#: Most links accepted (fixed ones included). Every frame becomes a saved function: 64 joints
+#: with 256 links make 135 MB of cached functions, built in about 3 s and loaded in 1.5 s.
+MAX_LINKS = 256
 
 # Frames a task may name: links (BODY) and operational frames added to the model.
 _TASK_FRAME_TYPES = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
@@ -93,10 +106,19 @@ class Robot:
         Raises:
             KeyError: ``frame`` is not in :attr:`frame_names` (the message lists them).
         """
+        i = self._frame_ids.get(frame)
+        if i is None:
+            raise UnknownFrameError(frame, self.frame_names)
+        return i
+
+    @functools.cached_property
+    def _frame_ids(self) -> dict[str, int]:
+        # One pass over the frames (a search per call made binding quadratic in the links).
+        ids: dict[str, int] = {}
         for i, f in enumerate(self.model.frames):
-            if f.name == frame and f.type in _TASK_FRAME_TYPES:
-                return i
-        raise UnknownFrameError(frame, self.frame_names)
+            if f.type in _TASK_FRAME_TYPES:
+                ids.setdefault(f.name, i)
+        return ids
 
 
 class UnknownFrameError(KeyError):
@@ -133,8 +155,10 @@ def load_robot(
         The loaded :class:`Robot`.
 
     Raises:
-        SpecError: located at ``spec.loc``: unknown built-in name, missing or unreadable
-            URDF, malformed URDF, unsupported joint types, or a wrong armature size.
+        SpecError: located at ``spec.loc``: unknown built-in name, a URDF that is missing,
+            unreadable, not a regular file (a directory, device, FIFO), empty, malformed,
+            larger than :data:`MAX_URDF_BYTES` or with more than :data:`MAX_JOINTS` joints or
+            :data:`MAX_LINKS` links, unsupported joint types, or a wrong armature size.
     """
     if spec.urdf is not None:
         path = Path(spec.urdf).expanduser()
@@ -167,11 +191,11 @@ def _alternatives(problem: str) -> str:
 
 def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], loc: Location | None) -> Robot:
     try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise SpecError(_alternatives(f"robot file not found: {path}"), loc) from None
-    except OSError as exc:
-        raise SpecError(_alternatives(f"cannot read robot file '{path}': {exc.strerror}"), loc) from None
+        data = read_user_file(path, what="robot file", limit=MAX_URDF_BYTES, loc=loc)
+    except SpecError as exc:
+        raise SpecError(_alternatives(exc.diagnostics[0].message), loc) from None
+    if not data.strip():
+        raise SpecError(_alternatives(f"robot file '{path}' is empty"), loc)
 
     # Parse the XML here first: urdfdom's own message is generic ("does not contain a valid
     # URDF model") and goes to stderr; ElementTree names the line of a syntax error.
@@ -181,8 +205,10 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
         raise SpecError(_alternatives(f"robot file '{path}' is not valid XML ({exc})"), loc) from None
     if root.tag != "robot":
         raise SpecError(_alternatives(f"robot file '{path}' is not a URDF (top element <{root.tag}>, expected <robot>)"), loc)
+    _check_size(root, path, loc)
     try:
-        model = pin.buildModelFromUrdf(str(path))
+        # From the bytes checked above, not the path again (which could now name a FIFO).
+        model = pin.buildModelFromXML(data.decode("utf-8", errors="replace"))
     except (ValueError, RuntimeError) as exc:
         first_line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise SpecError(_alternatives(f"robot file '{path}' could not be loaded: {first_line}"), loc) from None
@@ -230,6 +256,19 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
         armature=_read_only(arm),
         digest=digest,
     )
+
+
+def _check_size(root: ET.Element, path: Path, loc: Location | None) -> None:
+    """Refuse models past :data:`MAX_LINKS` / :data:`MAX_JOINTS` before Pinocchio sees them."""
+    links = len(root.findall("link"))
+    joints = sum(1 for joint in root.findall("joint") if joint.get("type") != "fixed")
+    if links > MAX_LINKS or joints > MAX_JOINTS:
+        raise SpecError(
+            f"robot file '{path}' has {links} links and {joints} movable joints; taskdsl accepts at most "
+            f"{MAX_LINKS} links and {MAX_JOINTS} movable joints (the symbolic model grows with joints "
+            "cubed; a real arm has fewer than 10 of each)",
+            loc,
+        )
 
 
 def _read_only(v: np.ndarray) -> np.ndarray:

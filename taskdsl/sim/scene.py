@@ -22,12 +22,15 @@ joint; letting them collide would lock the arm.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from taskdsl.errors import Diagnostic, Location, SpecError, ToolchainError
+from taskdsl.files import check_user_file
+from taskdsl.model.robot import MAX_URDF_BYTES
 from taskdsl.resources import sim_dir
 from taskdsl.spec.check import MAX_TIMESTEP, scene_diagnostics
 from taskdsl.spec.types import DisturbanceSpec, ObstacleSpec, SceneSpec, Spec, ToolSpec
@@ -37,6 +40,9 @@ from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoc
 import mujoco  # noqa: E402  (after _gl, see there)
 import pinocchio as pin  # noqa: E402
 
+#: Largest mesh file accepted, bytes: a binary STL of 1.3 million triangles (robot meshes
+#: have 10 kB to a few MB; MuJoCo reads every mesh of the URDF when the scene is compiled).
+MAX_MESH_BYTES = 64_000_000
 #: Name of the static scene file in :func:`taskdsl.resources.sim_dir`.
 SCENE_FILE = "scene.xml"
 #: Names the scene builder gives its own elements (obstacle names may not take them).
@@ -341,12 +347,12 @@ def _load_robot_into_scene(robot, robot_loc: Location | None) -> mujoco.MjSpec:
     if not static.is_file():
         raise ToolchainError(f"the static scene file {static} is missing; reinstall taskdsl")
     urdf = Path(robot.urdf_path)
-    if not urdf.is_file():
-        raise SpecError(f"robot file not found: {urdf}", robot_loc)
+    check_user_file(urdf, what="robot file", limit=MAX_URDF_BYTES, loc=robot_loc)
     try:
         robot_spec = mujoco.MjSpec.from_file(str(urdf))
     except ValueError as exc:
         raise SpecError(f"MuJoCo cannot read the robot file {urdf}: {exc}", robot_loc) from exc
+    _check_mesh_files(robot_spec, robot_loc)
     scene = mujoco.MjSpec.from_file(str(static))
     root = robot_spec.worldbody.first_body()
     if root is None:
@@ -359,6 +365,22 @@ def _load_robot_into_scene(robot, robot_loc: Location | None) -> mujoco.MjSpec:
         if element.name.startswith(_ATTACH_PREFIX):
             element.name = element.name[len(_ATTACH_PREFIX) :]
     return scene
+
+
+def _check_mesh_files(robot_spec: mujoco.MjSpec, robot_loc: Location | None) -> None:
+    """Refuse mesh files that are not regular files or larger than :data:`MAX_MESH_BYTES`.
+
+    MuJoCo reads them when the scene is compiled: a FIFO there blocks it for good, a device
+    feeds it forever. A missing one is left to MuJoCo, whose message names it.
+    """
+    for mesh in robot_spec.meshes:
+        if not mesh.file:
+            continue
+        # Where MuJoCo looks: the model file's folder, then meshdir, then the file's name.
+        name = Path(mesh.file).name if robot_spec.strippath else mesh.file
+        path = Path(robot_spec.modelfiledir or ".") / robot_spec.meshdir / name
+        if os.path.lexists(path):
+            check_user_file(path, what="mesh file", limit=MAX_MESH_BYTES, loc=robot_loc)
 
 
 def _frame_in_mujoco_body(robot, frame: str, mjspec: mujoco.MjSpec) -> tuple[str, pin.SE3]:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from taskdsl.errors import Diagnostic, Location, SpecError
+from taskdsl.files import problem_with
 from taskdsl.spec.types import (
     FORMAT_VERSION,
     ROW_NAMES,
@@ -167,10 +168,11 @@ def robot_diagnostics(robot: RobotSpec, base_dir: str) -> list[Diagnostic]:
             out.error(robot.where("urdf"), "robot 'urdf' must be a file path")
         else:
             path = os.path.join(base_dir, os.path.expanduser(robot.urdf))
-            if not os.path.isfile(path):
+            problem = problem_with(path)  # "not found", "is a directory, not a regular file", ...
+            if problem is not None:
                 out.error(
                     robot.where("urdf"),
-                    f"robot file '{robot.urdf}' not found (looked for {os.path.normpath(path)}); "
+                    f"robot file '{robot.urdf}' {problem} (looked for {os.path.normpath(path)}); "
                     f"paths are relative to the spec file's folder, or use a built-in robot: {', '.join(BUILTIN_ROBOTS)}",
                 )
     elif robot.builtin not in BUILTIN_ROBOTS:

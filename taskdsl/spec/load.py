@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -19,6 +18,7 @@ from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from taskdsl.errors import Diagnostic, Location, SpecError
+from taskdsl.files import read_user_file
 from taskdsl.spec import check
 from taskdsl.spec.keys import KEYS, REQUIRED, ROW_DIMENSIONS, unique
 from taskdsl.spec.types import (
@@ -53,16 +53,13 @@ def load_spec(path: str | os.PathLike[str]) -> Spec:
         The spec, with SI values and source locations.
 
     Raises:
-        SpecError: the file cannot be read, or lists every problem found in it.
+        SpecError: the file cannot be read (missing, not a regular file, over
+            :data:`MAX_BYTES`), or lists every problem found in it.
     """
     filename = os.fspath(path)
-    try:
-        size = Path(filename).stat().st_size
-        if size > MAX_BYTES:
-            raise SpecError(f"the file has {size / 1e6:.1f} MB; a spec is text of at most {MAX_BYTES // 1_000_000} MB", Location(filename, 1, 1))
-        data = Path(filename).read_bytes()
-    except OSError as exc:
-        raise SpecError(f"cannot read spec file: {exc.strerror or exc}", Location(filename)) from None
+    # Read by bytes, at most MAX_BYTES + 1 of them: st_size is 0 for /dev/zero, and a FIFO
+    # or a device is refused before it is read (files.read_user_file).
+    data = read_user_file(filename, what="spec file", limit=MAX_BYTES, loc=Location(filename, 1, 1))
     return loads_spec(data, filename)
 
 

@@ -1,4 +1,4 @@
-# class: robot; expect: not found
+# class: robot; expect: is a character device
 taskdsl: 1
 name: hostile
 robot: {urdf: /dev/zero}

@@ -1,4 +1,4 @@
-# class: robot; expect: not found
+# class: robot; expect: is a directory
 taskdsl: 1
 name: hostile
 robot: {urdf: .}
