@@ -7,11 +7,13 @@ Two ways to get them, with the same outputs:
   ``pin`` wheels lack that Python module but ship the C++ headers of the casadi autodiff.
   The bridge is compiled once per environment and cached under
   ``${TASKDSL_CACHE:-~/.cache/taskdsl}/bridge-<key>/``; the functions it writes for a robot
-  are cached under ``functions-<key>/`` next to it.
+  are cached under ``functions-<key>/`` next to it. It runs under a memory limit
+  (:data:`BRIDGE_MEMORY_LIMIT`) and a timeout.
 
-Both caches are filled in a temporary folder that is then renamed into place, so that no
-process ever sees a half-written entry; a lock file makes a second process wait for the
-first one's build instead of repeating it.
+Both caches are filled by :func:`taskdsl.resources.build_once`: in a temporary folder renamed
+into place (no process sees a half-written entry), with the sha256 of every file recorded and
+checked before the executable is run or a function is deserialized (a changed file means a
+rebuild, never other kinematics).
 
 The functions (all of q, shape (nq, 1)):
 
@@ -23,7 +25,10 @@ The functions (all of q, shape (nq, 1)):
 from __future__ import annotations
 
 import hashlib
+import os
+import resource
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -33,7 +38,8 @@ import casadi
 import pinocchio as pin
 
 from taskdsl.errors import ToolchainError
-from taskdsl.resources import build_once, cache_dir, codegen_dir
+from taskdsl.model.robot import MAX_JOINTS, MAX_LINKS
+from taskdsl.resources import NO_MANIFEST, build_once, cache_dir, codegen_dir, damage, read_verified
 
 # The flags FACTS.md verified for the pin 4.1 and casadi 3.8 wheels: Pinocchio's headers need
 # the larger Boost.MPL/Fusion limits; the build is dominated by
@@ -53,7 +59,17 @@ LIBS = ("-lpinocchio_default", "-lboost_serialization", "-lcasadi")
 
 BRIDGE_SOURCE = "pinocchio_bridge.cpp"
 BRIDGE_EXE = "pinocchio_bridge"
-_FUNCTIONS_FORMAT = "1"  # bump when the set or layout of saved functions changes
+# Bump when the set or layout of saved functions changes. 2: entries carry a digest list
+# (entries of format 1 had none and are never used).
+_FUNCTIONS_FORMAT = "2"
+
+#: Address space the bridge may use, bytes. A chain of 64 joints (:data:`MAX_JOINTS`) and
+#: 256 links (:data:`MAX_LINKS`) peaks at about 120 MB of it; the need grows with the joints
+#: cubed (128 joints: 665 MB, 200: 2.3 GB, 500: past 24 GB), so only a model past the limits
+#: could reach this.
+BRIDGE_MEMORY_LIMIT = 2 * 2**30
+#: Seconds the bridge may take for one model (64 joints and 256 links: about 3 s).
+BRIDGE_TIMEOUT = 600.0
 
 
 def has_pinocchio_casadi() -> bool:
@@ -144,26 +160,17 @@ def bridge_key() -> str:
 def ensure_bridge() -> Path:
     """Path of the bridge executable, compiling it first if this environment has none yet.
 
+    The cached executable is used only while it matches the sha256 recorded when it was built
+    (:func:`taskdsl.resources.build_once`); a damaged one is rebuilt.
+
     Raises:
-        ToolchainError: no ``g++``, the pin wheel lacks the casadi headers, or the build failed.
+        ToolchainError: no ``g++``, the pin wheel lacks the casadi headers, the build failed,
+            or the cache folder cannot be written.
     """
     final = cache_dir() / f"bridge-{bridge_key()}"
-    exe = final / BRIDGE_EXE
-    if exe.is_file():
-        return exe
-    if shutil.which(CXX) is None:
-        raise ToolchainError(
-            f"taskdsl needs a C++ compiler ({CXX}) to build its Pinocchio-casadi bridge once; "
-            "install it, e.g. `apt-get install g++` (Debian/Ubuntu), then run again"
-        )
-    prefix, casadi_dir = _wheel_dirs()
-    header = prefix / "include" / "pinocchio" / "autodiff" / "casadi.hpp"
-    if not header.is_file() or not (casadi_dir / "include" / "casadi").is_dir():
-        raise ToolchainError(
-            f"the installed pin {pin.__version__} / casadi {casadi.__version__} wheels lack the C++ "
-            f"headers the bridge needs (looked for {header}); install the versions taskdsl pins: "
-            "pip install 'pin==4.1.0' 'casadi==3.8.2'"
-        )
+    problem = damage(final)
+    if problem is not None and not (problem == NO_MANIFEST and _looks_like_a_bridge(final)):
+        _check_toolchain()  # before anything is written to the cache
 
     def build(tmp: Path) -> None:
         source = codegen_dir() / "bridge" / BRIDGE_SOURCE
@@ -180,8 +187,77 @@ def ensure_bridge() -> Path:
             f"built in {time.monotonic() - start:.1f} s\n{proc.stderr}"
         )
 
-    build_once(final, build)
-    return exe
+    build_once(final, build, adopt=_looks_like_a_bridge)
+    return final / BRIDGE_EXE
+
+
+def _check_toolchain() -> None:
+    if shutil.which(CXX) is None:
+        raise ToolchainError(
+            f"taskdsl needs a C++ compiler ({CXX}) to build its Pinocchio-casadi bridge once; "
+            "install it, e.g. `apt-get install g++` (Debian/Ubuntu), then run again"
+        )
+    prefix, casadi_dir = _wheel_dirs()
+    header = prefix / "include" / "pinocchio" / "autodiff" / "casadi.hpp"
+    if not header.is_file() or not (casadi_dir / "include" / "casadi").is_dir():
+        raise ToolchainError(
+            f"the installed pin {pin.__version__} / casadi {casadi.__version__} wheels lack the C++ "
+            f"headers the bridge needs (looked for {header}); install the versions taskdsl pins: "
+            "pip install 'pin==4.1.0' 'casadi==3.8.2'"
+        )
+
+
+def _looks_like_a_bridge(folder: Path) -> bool:
+    """Whether a bridge folder of a taskdsl that recorded no digests can be kept (saves 2 min).
+
+    Its content cannot be verified (nothing was recorded); this only rejects what is plainly
+    not a finished build: no build log, or an executable that is empty, not ELF or not
+    executable.
+    """
+    exe = folder / BRIDGE_EXE
+    try:
+        with open(exe, "rb") as f:
+            magic = f.read(4)
+    except OSError:
+        return False
+    return magic == b"\x7fELF" and os.access(exe, os.X_OK) and (folder / "build.log").is_file()
+
+
+def _limit_memory() -> None:
+    # Runs in the child between fork and exec: the bridge's address space (not just its
+    # resident memory) is capped, so a model too big for it fails with std::bad_alloc instead
+    # of growing until the kernel kills it (or something else) for lack of memory.
+    resource.setrlimit(resource.RLIMIT_AS, (BRIDGE_MEMORY_LIMIT, BRIDGE_MEMORY_LIMIT))
+
+
+def _run_bridge(exe: Path, model: pin.Model, model_bin: Path, out_dir: Path) -> None:
+    """Run the bridge on a model, within :data:`BRIDGE_MEMORY_LIMIT` and :data:`BRIDGE_TIMEOUT`."""
+    what = f"the Pinocchio-casadi bridge ({exe})"
+    try:
+        proc = subprocess.run(
+            [str(exe), str(model_bin), str(out_dir)], capture_output=True, text=True, check=False,
+            timeout=BRIDGE_TIMEOUT, preexec_fn=_limit_memory,
+        )
+    except subprocess.TimeoutExpired:
+        raise ToolchainError(
+            f"{what} did not finish within {BRIDGE_TIMEOUT:g} s on model '{model.name}' ({model.nq} joints, "
+            f"{model.nframes} frames)"
+        ) from None
+    except OSError as exc:
+        raise ToolchainError(f"{what} cannot be run ({exc.strerror or exc}); delete {exe.parent} (taskdsl rebuilds it)") from None
+    if proc.returncode == 0:
+        return
+    limit = f"{BRIDGE_MEMORY_LIMIT / 2**20:.0f} MiB"
+    if "bad_alloc" in proc.stderr or proc.returncode == -signal.SIGKILL:
+        raise ToolchainError(
+            f"{what} ran out of memory (limit {limit} of address space) on model '{model.name}' "
+            f"({model.nq} joints, {model.nframes} frames); a model within taskdsl's limits "
+            f"({MAX_JOINTS} joints, {MAX_LINKS} links) needs far less: report this"
+        )
+    status = f"signal {signal.Signals(-proc.returncode).name}" if proc.returncode < 0 else f"exit {proc.returncode}"
+    raise ToolchainError(
+        f"{what} failed on model '{model.name}' ({status}, memory limit {limit}):\n" + (_tail(proc.stderr) or "(no output)")
+    )
 
 
 def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Function]:
@@ -192,22 +268,22 @@ def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Fu
     def build(tmp: Path) -> None:
         model_bin = tmp / "model.bin"
         model.saveToBinary(str(model_bin))
-        proc = subprocess.run([str(exe), str(model_bin), str(tmp)], capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            raise ToolchainError(
-                f"the Pinocchio-casadi bridge failed on model '{model.name}' (exit {proc.returncode}):\n"
-                + _tail(proc.stderr)
-            )
+        _run_bridge(exe, model, model_bin, tmp)
         model_bin.unlink()
 
     build_once(final, build)
     names = [f"frame_{i}" for i in range(model.nframes)] + ["gravity", "mass_matrix"]
-    try:
-        return {name: casadi.Function.load(str(final / f"{name}.casadi")) for name in names}
-    except RuntimeError as exc:
-        raise ToolchainError(
-            f"cannot load the cached robot functions in {final} ({exc}); delete that folder and run again"
-        ) from exc
+    functions = {}
+    for name in names:
+        # Deserialized from the very bytes whose digest was checked, never from the path.
+        text = read_verified(final, f"{name}.casadi").decode("ascii", errors="replace")
+        try:
+            functions[name] = casadi.StringDeserializer(text).unpack()
+        except RuntimeError as exc:
+            raise ToolchainError(f"cannot load {name}.casadi of the build cache entry {final} ({exc}); delete that folder and run again") from None
+        if not isinstance(functions[name], casadi.Function) or functions[name].name() != name:
+            raise ToolchainError(f"{name}.casadi in the build cache entry {final} holds something else; delete that folder and run again")
+    return functions
 
 
 def _tail(text: str, lines: int = 30) -> str:

@@ -6,7 +6,7 @@ goes. A compiled :class:`~taskdsl.runtime.Controller` is called straight from C;
 other controller (a Python stand-in) through a ctypes callback.
 
 The loop's library is compiled once per MuJoCo version and cached next to the other build
-products (``$TASKDSL_CACHE``), against the headers and ``libmujoco`` of the installed
+products (``$TASKDSL_CACHE``; its digest is checked before it is loaded), against the headers and ``libmujoco`` of the installed
 ``mujoco`` wheel: the process already has that library loaded, so C and Python share one
 MuJoCo.
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from taskdsl.codegen.build import compiler, run_compiler
-from taskdsl.errors import SimulationError
+from taskdsl.errors import SimulationError, ToolchainError
 from taskdsl.resources import build_once, cache_dir, sim_dir
 from taskdsl.runtime import Controller
 
@@ -63,7 +63,16 @@ def _mujoco_dirs() -> tuple[Path, Path]:
 
 
 def library() -> Path:
-    """The loop's shared library, compiled first if this environment has none yet."""
+    """The loop's shared library, compiled first if this environment has none yet.
+
+    The cached library is used only while it matches the sha256 recorded when it was built
+    (:func:`taskdsl.resources.build_once`); a damaged one is rebuilt.
+
+    Raises:
+        SimulationError: the mujoco wheel has no ``libmujoco.so``.
+        ToolchainError: no C compiler, or the cache folder cannot be written.
+        CompileError: the loop does not compile.
+    """
     source = sim_dir() / SOURCE
     package, include = _mujoco_dirs()
     libmujoco = next(iter(sorted(package.glob("libmujoco.so*"))), None)
@@ -92,7 +101,14 @@ _lib: ctypes.CDLL | None = None
 def _functions() -> ctypes.CDLL:
     global _lib
     if _lib is None:
-        lib = ctypes.CDLL(str(library()))
+        path = library()
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as exc:
+            raise ToolchainError(
+                f"cannot load the simulation loop library {path} ({exc}); delete {path.parent} "
+                "(taskdsl rebuilds it) or set TASKDSL_CACHE to another folder"
+            ) from None
         lib.impedance_loop_run.argtypes = [ctypes.POINTER(_Loop), ctypes.c_int, ctypes.c_int]
         lib.impedance_loop_run.restype = ctypes.c_int
         lib.impedance_loop_arm.argtypes = [ctypes.POINTER(_Loop)]
