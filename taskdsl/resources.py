@@ -1,7 +1,10 @@
-"""Where the non-Python parts of taskdsl live once installed.
+"""Where the non-Python parts of taskdsl live once installed, and the cache of build products.
 
 The C side (``codegen/``) and the MuJoCo assets (``sim/``) sit at the top of the repository
-and are installed as data inside the package (see ``pyproject.toml``).
+and are installed as data inside the package (see ``pyproject.toml``). What taskdsl builds
+once per environment (the C++ bridge, the robot functions, DAQP, the simulation loop) lives
+in :func:`cache_dir`, one folder per entry, filled by :func:`build_once` and checked against
+the digests it recorded before anything in it is used.
 """
 
 from __future__ import annotations
