@@ -15,7 +15,7 @@ import importlib.util
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from taskdsl.errors import ToolchainError
@@ -118,26 +118,28 @@ def build_once(final: Path, build: Callable[[Path], None], *, adopt: Callable[[P
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-def read_verified(entry: Path, name: str) -> bytes:
-    """The bytes of file ``name`` of a cache entry, checked against the entry's digest list.
+def read_verified(entry: Path, names: Iterable[str]) -> dict[str, bytes]:
+    """The bytes of some files of a cache entry, each checked against the entry's digest list.
 
     Reading and checking the same bytes (rather than checking, then letting a library open
-    the file) leaves no window in which the file could change in between.
+    the file) leaves no window in which a file could change in between.
 
     Raises:
-        ToolchainError: the file is missing, unreadable or does not match; names the folder.
+        ToolchainError: a file is missing, unreadable or does not match; names the folder.
     """
+    contents: dict[str, bytes] = {}
     try:
         recorded = _read_manifest(entry)
-        data = (entry / name).read_bytes()
+        for name in names:
+            contents[name] = (entry / name).read_bytes()
+            if recorded is None or recorded.get(name, ("",))[0] != hashlib.sha256(contents[name]).hexdigest():
+                raise ToolchainError(
+                    f"{name} in the build cache entry {entry} changed after it was built (its sha256 no longer "
+                    f"matches {MANIFEST}); {_CLEAR_HINT}"
+                )
     except OSError as exc:
-        raise ToolchainError(f"cannot read {name} in the build cache entry {entry} ({exc.strerror or exc}); {_CLEAR_HINT}") from None
-    if recorded is None or name not in recorded or recorded[name][0] != hashlib.sha256(data).hexdigest():
-        raise ToolchainError(
-            f"{name} in the build cache entry {entry} changed after it was built (its sha256 no longer "
-            f"matches {MANIFEST}); {_CLEAR_HINT}"
-        )
-    return data
+        raise ToolchainError(f"cannot read the build cache entry {entry} ({exc}); {_CLEAR_HINT}") from None
+    return contents
 
 
 #: What :func:`damage` says of an entry built by a taskdsl that recorded no digests.

@@ -273,10 +273,11 @@ def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Fu
 
     build_once(final, build)
     names = [f"frame_{i}" for i in range(model.nframes)] + ["gravity", "mass_matrix"]
+    # Deserialized from the very bytes whose digests were checked, never from the paths.
+    contents = read_verified(final, [f"{name}.casadi" for name in names])
     functions = {}
     for name in names:
-        # Deserialized from the very bytes whose digest was checked, never from the path.
-        text = read_verified(final, f"{name}.casadi").decode("ascii", errors="replace")
+        text = contents[f"{name}.casadi"].decode("ascii", errors="replace")
         try:
             functions[name] = casadi.StringDeserializer(text).unpack()
         except RuntimeError as exc:

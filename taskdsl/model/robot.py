@@ -266,7 +266,7 @@ def _check_size(root: ET.Element, path: Path, loc: Location | None) -> None:
         raise SpecError(
             f"robot file '{path}' has {links} links and {joints} movable joints; taskdsl accepts at most "
             f"{MAX_LINKS} links and {MAX_JOINTS} movable joints (the symbolic model grows with joints "
-            "cubed; a real arm has fewer than 10 of each)",
+            "cubed; a 7-joint arm has about 10 links)",
             loc,
         )
 
