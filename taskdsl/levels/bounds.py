@@ -12,10 +12,13 @@ and position, velocity, acceleration and torque limits are shaped into velocity 
 (the paper writes q for the virtual position in these bounds; the integrated quantity is
 q_v, so q_v is used). The braking term sqrt(2 a d) is the continuous-time one; at a step T
 it lets q_v arrive at a limit with up to a T / 2 too much speed, which then must be dropped
-in one step (measured: 35 rad/s^2 against a 17.45 limit). The discrete-time version,
-a T (sqrt(1/4 + 2 d / (a T^2)) - 1/2), is the speed from which braking by a T per step stops
-at the limit (up to 12.5 % harder in the one step that lands on it, where the staircase
-meets the limit between two samples). Two additions make the bounds well
+in one step (measured: 35 rad/s^2 against a 17.45 limit). The discrete-time version is the
+largest speed from which braking by s = a T per step stops within d: with D = d / T and
+m = floor(sqrt(1/4 + 2 D / s) - 1/2) full braking steps, v = D / (m + 1) + s m / 2 (the
+staircase v, v - s, ..., v - m s, 0 covers exactly d). It is exact, so a command inside
+it can always brake in time (the smooth a T (sqrt(1/4 + 2 D / s) - 1/2) through the
+integer points overestimated between them: up to 12.5 % harder braking in the step that
+landed on the limit). Two additions make the bounds well
 defined every step:
 
 * the acceleration of q_v itself is bounded by intersecting with
@@ -68,6 +71,9 @@ def joint_velocity_bounds(
 
 
 def _braking_velocity(distance: ca.SX, acceleration: ca.SX, period: float) -> ca.SX:
-    """Largest speed that stops within ``distance`` when slowing by a T per step of T."""
+    """Largest speed that stops within ``distance`` when slowing by a T per step of T (exact)."""
     step = acceleration * period
-    return step * (ca.sqrt(0.25 + 2 * ca.fmax(distance, 0) / (step * period)) - 0.5)
+    travel = ca.fmax(distance, 0) / period  # D: the distance in steps of T, as a speed
+    # A zero acceleration limit: no braking steps are possible, the speed is ~0 (never NaN).
+    full_steps = ca.floor(ca.fmin(ca.sqrt(0.25 + 2 * travel / ca.fmax(step, 1e-300)) - 0.5, 1e15))
+    return travel / (full_steps + 1) + 0.5 * step * full_steps

@@ -18,19 +18,20 @@ def bounds():
     return ca.Function("bounds", [q, q_v, qdot_prev, stiffness, lo, hi, v, a, tau], [lower, upper])
 
 
+@pytest.mark.parametrize("v_max,a_max,start", [(0.35, 17.45, 1.5), (3.0, np.radians(600.0), 1.234567), (3.0, np.radians(600.0), 1.9)])
 @pytest.mark.parametrize("push", ["up", "down"])
-def test_pushing_into_a_limit_respects_position_velocity_and_acceleration(bounds, push):
+def test_pushing_into_a_limit_respects_position_velocity_and_acceleration(bounds, push, v_max, a_max, start):
     """Always command the extreme bound: q_v must stop at the limit without exceeding the
-    velocity limit, and within the acceleration limit except for the one step that lands on
-    the limit, which the staircase of the braking term meets between two samples: that
-    step may brake up to 12.5 % harder (continuous braking term: up to 100 %, measured)."""
-    limit, v_max, a_max = 2.0, 0.35, 17.45
-    q_v, qdot = 1.5 if push == "up" else -1.5, 0.0
+    velocity or the acceleration limit, also in the step that lands on the limit (the
+    braking term is the exact discrete staircase; the smooth one braked up to 12.5 % harder
+    there, the continuous sqrt(2 a d) up to 100 %)."""
+    limit = 2.0
+    q_v, qdot = start if push == "up" else -start, 0.0
     for _ in range(2000):
         lower, upper = (float(x) for x in bounds(q_v, q_v, qdot, 200.0, -limit, limit, v_max, a_max, 15.0))
         assert lower <= upper
         command = upper if push == "up" else lower
-        assert abs(command - qdot) <= 1.125 * a_max * T
+        assert abs(command - qdot) <= a_max * T * (1 + 1e-9)
         assert abs(command) <= v_max + 1e-12
         q_v += T * command
         qdot = command
