@@ -113,28 +113,69 @@ def check(spec: Spec) -> None:
             raise SpecError(diagnostics)
 
 
+#: Default joint buffer: this fraction of the acceleration step a_max T, at most DEFAULT_JOINT_BUFFER.
+JOINT_BUFFER_FRACTION = 0.5
+DEFAULT_JOINT_BUFFER = 0.1  # rad/s, the paper's beta_V where the acceleration limit is loose
+
+
+def joint_buffers(settings: ReversePrioritySpec, acceleration: np.ndarray, period: float) -> np.ndarray:
+    """beta_V of each joint's safety constraint (rad/s).
+
+    While the acceleration limit shapes the joint bounds, they are the window
+    [qdot_prev - a T, qdot_prev + a T] around the previous command, and a smooth command sits
+    in its middle, a T from either side. A buffer of a T or more activates both sides of
+    every joint on every step: the joint stages then pull the command towards the window's
+    edges and redistribute it over the other joints, the final clip undoes part of it, and
+    the loop can diverge (measured: the LWR at 600 deg/s^2 and 500 Hz with 0.1 rad/s). The
+    default is therefore half the acceleration step, capped at the paper's 0.1 rad/s; an
+    explicit buffer wider than a T is refused (:func:`check_joint_buffer`).
+    """
+    step = np.asarray(acceleration, dtype=float).reshape(-1) * period
+    if settings.joint_buffer is None:
+        return np.minimum(DEFAULT_JOINT_BUFFER, JOINT_BUFFER_FRACTION * step)
+    return np.full(step.shape, float(settings.joint_buffer))
+
+
+def check_joint_buffer(settings: ReversePrioritySpec, acceleration: np.ndarray, period: float, joint_names: tuple[str, ...] | None = None) -> None:
+    """Refuses an explicit ``joint_buffer`` that is not below a_max T for every joint (see :func:`joint_buffers`)."""
+    if settings.joint_buffer is None:
+        return
+    step = np.asarray(acceleration, dtype=float).reshape(-1) * period
+    too_wide = np.flatnonzero(settings.joint_buffer >= step)
+    if too_wide.size:
+        j = int(too_wide[np.argmin(step[too_wide])])
+        name = joint_names[j] if joint_names is not None else f"joint {j}"
+        raise SpecError(
+            f"reverse_priority joint_buffer {settings.joint_buffer:g} rad/s is not below the acceleration step a_max T = "
+            f"{step[j]:.4g} rad/s of {name} (limits.acceleration {step[j] / period:.4g} rad/s^2 at {1.0 / period:g} Hz): the "
+            f"joint constraints would act on every smooth command and the loop can diverge; use less than {step[j]:.4g} rad/s "
+            f"(e.g. {JOINT_BUFFER_FRACTION * step[j]:.4g}), or leave it out for the default min({DEFAULT_JOINT_BUFFER:g}, a_max T / 2)",
+            settings.where("joint_buffer"),
+        )
+
+
 def add_parameters(spec: Spec, parameters: ParameterTable) -> None:
     """Runtime parameters: lambda (15), mu_max and epsilon (7), blend (0/1), the buffers of (21-22).
 
     ``<task>.activation_buffer`` (beta_P) and ``<task>.deactivation_buffer`` (beta_V) are
-    added per row of every range task, so that each task can be tuned in its own units.
+    added per row of every range task, so that each task can be tuned in its own units;
+    ``reverse_priority.joint_buffer`` per joint, from the acceleration limit
+    (:func:`joint_buffers`).
     """
     settings = settings_of(spec)
     parameters.add(LAMBDA, settings.lambda_)
     parameters.add(DAMPING, settings.damping)
     parameters.add(THRESHOLD, settings.threshold)
     parameters.add(BLEND, 1.0 if settings.blend else 0.0)
-    n = _joint_count(parameters)
-    parameters.add(JOINT_BUFFER, np.full(n, settings.joint_buffer))
+    acceleration = next(p.default for p in parameters.parameters if p.name == "limits.acceleration")
+    period = 1.0 / spec.controller.rate
+    check_joint_buffer(settings, acceleration, period)
+    parameters.add(JOINT_BUFFER, joint_buffers(settings, acceleration, period))
     for task in spec.tasks:
         if is_range_task(task):
             k = parameters.symbol(f"{task.name}.min").shape[0]
             parameters.add(task.name + ACTIVATION_SUFFIX, np.full(k, settings.activation_buffer))
             parameters.add(task.name + DEACTIVATION_SUFFIX, np.full(k, settings.deactivation_buffer))
-
-
-def _joint_count(parameters: ParameterTable) -> int:
-    return int(parameters.symbol("limits.velocity").shape[0])
 
 
 REVERSE_PRIORITY = register(Strategy("reverse_priority", "reverse_priority.c.j2", check, add_parameters))

@@ -266,7 +266,8 @@ def reverse_priority_diagnostics(settings: ReversePrioritySpec) -> list[Diagnost
     _non_negative(out, settings, "damping", settings.damping, "reverse_priority damping (mu_max)")
     _positive(out, settings, "threshold", settings.threshold, "reverse_priority threshold (epsilon)")
     for key in ("activation_buffer", "deactivation_buffer", "joint_buffer"):
-        _positive(out, settings, key, getattr(settings, key), f"reverse_priority {key}")
+        if key != "joint_buffer" or settings.joint_buffer is not None:
+            _positive(out, settings, key, getattr(settings, key), f"reverse_priority {key}")
     if not isinstance(settings.blend, bool):
         out.error(settings.where("blend"), f"reverse_priority blend must be true or false, got {settings.blend!r}")
     return out.diagnostics

@@ -111,7 +111,7 @@ def _reverse_priority(settings: ReversePrioritySpec) -> dict[str, Any]:
         "threshold": settings.threshold,
         "activation_buffer": settings.activation_buffer,
         "deactivation_buffer": settings.deactivation_buffer,
-        "joint_buffer": settings.joint_buffer,
+        **({"joint_buffer": settings.joint_buffer} if settings.joint_buffer is not None else {}),
         "blend": settings.blend,
     })
 

@@ -111,7 +111,9 @@ class ReversePrioritySpec(_Located):
         threshold: epsilon > 0 of eq. (7): singular values below it are damped.
         activation_buffer: beta_P > 0 of eq. (21), in the units of the range tasks' values.
         deactivation_buffer: beta_V > 0 of eq. (22), in the units of the task velocities.
-        joint_buffer: beta_V of the joint safety constraints (rad/s), > 0.
+        joint_buffer: beta_V of the joint safety constraints (rad/s), > 0; ``None``: derived
+            per joint from the acceleration limit, min(0.1 rad/s, a_max T / 2) (see
+            :func:`taskdsl.levels.reverse_priority.joint_buffers`).
         blend: True: a partly active constraint (0 < h < 1) enters the stages above it in
             proportion to h (continuous); False: fully once h > 0, as in the paper, where
             only lambda smooths the command.
@@ -122,7 +124,7 @@ class ReversePrioritySpec(_Located):
     threshold: float = 0.01
     activation_buffer: float = 0.1
     deactivation_buffer: float = 0.1
-    joint_buffer: float = 0.1
+    joint_buffer: float | None = None
     blend: bool = True
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
