@@ -42,7 +42,22 @@ All of it is runtime parameters of the compiled controller (:func:`add_parameter
 * ``ghc.time``: the schedule time (s) if >= 0; if < 0 (default) the controller's clock,
   k T at the k-th step since the run started;
 * ``ghc.run``: a run counter that ``initial_parameters`` increments; the clock restarts
-  when a step sees a new value (so ``Controller.reset`` restarts the schedule).
+  when a step sees a new value (so ``Controller.reset`` restarts the schedule);
+* ``<task>.activation_buffer`` (one per row of each range task, task units): beta of the
+  range rows' activation (below).
+
+Range tasks (``min``/``max``) are inequalities: a projector that always removed their rows
+would block their directions for every lower task even while the bounds are far (the
+range's own objective is then met with x_j = 0, and the lower task stops short of a target
+inside the range). So a range row enters the projectors of the *other* tasks with its alpha
+times an activation h in [0, 1], as Flacco & De Luca activate a unilateral constraint
+(their eqs. 21, 24): h = g((excess + beta) / beta) with g(a) = 6a^5 - 15a^4 + 10a^3 on
+[0, 1] and excess the distance beyond the nearer bound (negative inside), so h = 0 deeper
+than beta inside the range, h = 1 at and beyond a bound, and the strict priority holds
+exactly where the bound is reached. Lower tasks approach a bound ever more slowly as h
+grows (their velocity along the row is scaled by 1 - h) and the range's own variable pulls
+back beyond it. The default beta of a row is min(0.1, (max - min) / 4) in the task's units
+(0.1 for a one-sided range), so that the middle half of a range leaves lower tasks free.
 
 The row order of the task index (and of every matrix here) is the hierarchy's: tasks
 sorted by priority number, spec order within a number.
@@ -175,6 +190,45 @@ def add_parameters(spec: Spec, parameters: ParameterTable) -> None:
     parameters.add("ghc.tolerance", settings_of(spec).tolerance)
     parameters.add("ghc.time", -1.0)
     parameters.add("ghc.run", 0.0)
+    defaults = {p.name: p.default.ravel() for p in parameters.parameters}
+    for task in spec.tasks:
+        if task.target is None:  # a range task
+            parameters.add(task.name + ACTIVATION_SUFFIX, activation_buffers(defaults[task.name + ".min"], defaults[task.name + ".max"]))
+
+
+#: Per row of a range task: the parameter with its activation buffer beta (task units).
+ACTIVATION_SUFFIX = ".activation_buffer"
+#: beta of a one-sided range, and the cap for two-sided ones (task units).
+DEFAULT_ACTIVATION_BUFFER = 0.1
+UNBOUNDED = 1e20  # |bound| at or beyond this: that side does not exist (as in taskdsl.tasks.base)
+
+
+def activation_buffers(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Default beta per row: min(0.1, (max - min) / 4), or 0.1 where a side is open."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    two_sided = (np.abs(lower) < UNBOUNDED) & (np.abs(upper) < UNBOUNDED)
+    width = np.where(two_sided, upper - lower, np.inf)
+    return np.where(width > 0, np.minimum(DEFAULT_ACTIVATION_BUFFER, 0.25 * width), DEFAULT_ACTIVATION_BUFFER)
+
+
+def quintic(a: float) -> float:
+    """g(a) = 6 a^5 - 15 a^4 + 10 a^3 on [0, 1], 0 below and 1 above."""
+    a = min(max(a, 0.0), 1.0)
+    return a * a * a * (10.0 + a * (6.0 * a - 15.0))
+
+
+def range_activation(sigma: float, lower: float, upper: float, buffer: float) -> float:
+    """h of one range row: 0 deeper than ``buffer`` inside [lower, upper], 1 at or beyond a bound."""
+    excess = -np.inf
+    if lower > -UNBOUNDED:
+        excess = max(excess, lower - sigma)
+    if upper < UNBOUNDED:
+        excess = max(excess, sigma - upper)
+    if excess == -np.inf:
+        return 0.0
+    if buffer <= 0.0:
+        return 1.0 if excess >= 0.0 else 0.0
+    return quintic((excess + buffer) / buffer)
 
 
 GHC = register(Strategy("ghc", "ghc.c.j2", check, add_parameters))

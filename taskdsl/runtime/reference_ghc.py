@@ -3,7 +3,9 @@
 It evaluates the hierarchy's symbolic ``problem`` function, reads alpha(t) from the
 runtime parameters (:func:`taskdsl.levels.ghc.alpha_at`), builds the generalized
 projectors with numpy (:func:`generalized_projector`, Algorithms 1-2 of Liu, Tan &
-Padois) and solves, over x = (x_1 .. x_nt, s) in its original (unscaled) form,
+Padois; a range row of another task weighted by its activation,
+:func:`taskdsl.levels.ghc.range_activation`) and solves, over x = (x_1 .. x_nt, s) in its
+original (unscaled) form,
 
 .. math::
 
@@ -18,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from taskdsl.levels import Hierarchy
-from taskdsl.levels.ghc import alpha_at
+from taskdsl.levels.ghc import ACTIVATION_SUFFIX, alpha_at, range_activation
 from taskdsl.runtime.reference import ReferenceResult
 from taskdsl.runtime.reference_hqp import problem_data
 
@@ -63,6 +65,9 @@ class GhcReference:
         options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
         self._solver = ca.conic("ghc", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows + n, nvar)}, options)
         self._row_task = np.concatenate([[i] * t.dim for i, t in enumerate(hierarchy.tasks)]).astype(int)
+        names = {p.name for p in hierarchy.parameters.parameters}
+        # Per row: (task name, index in the task) of range rows (they have a buffer), else None.
+        self._range_rows = [(t.name, r) if t.name + ACTIVATION_SUFFIX in names else None for t in hierarchy.tasks for r in range(t.dim)]
 
     def parameter(self, params: np.ndarray, name: str) -> np.ndarray:
         p = next(p for p in self.hierarchy.parameters.parameters if p.name == name)
@@ -76,8 +81,20 @@ class GhcReference:
         alphas = np.stack([stacked[:, k * nt:(k + 1) * nt] for k in range(stages)])
         return alpha_at(alphas, self.parameter(params, "ghc.start").ravel(), self.parameter(params, "ghc.duration").ravel(), t)
 
-    def projectors(self, A: np.ndarray, alpha: np.ndarray, tolerance: float) -> list[np.ndarray]:
-        return [generalized_projector(A, alpha[i, self._row_task], tolerance)[0] for i in range(self.nt)]
+    def activation(self, params: np.ndarray, sigma: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+        """h of every row: range rows by their distance to the bounds, equality rows 1."""
+        h = np.ones(len(sigma))
+        for r, where in enumerate(self._range_rows):
+            if where is not None:
+                buffer = float(self.parameter(params, where[0] + ACTIVATION_SUFFIX).ravel()[where[1]])
+                h[r] = range_activation(float(sigma[r]), float(lower[r]), float(upper[r]), buffer)
+        return h
+
+    def projectors(self, A: np.ndarray, alpha: np.ndarray, tolerance: float, activation: np.ndarray | None = None) -> list[np.ndarray]:
+        """P_i for every task; a range row of another task counts with alpha times its activation."""
+        h = np.ones(A.shape[0]) if activation is None else activation
+        own = [self._row_task == i for i in range(self.nt)]
+        return [generalized_projector(A, alpha[i, self._row_task] * np.where(own[i], 1.0, h), tolerance)[0] for i in range(self.nt)]
 
     def solve(self, q, q_v, qdot_prev, params, t: float) -> ReferenceResult:
         """The GHC command at schedule time t (s)."""
@@ -86,7 +103,9 @@ class GhcReference:
         data = problem_data(h, q, q_v, qdot_prev, params)
         A, rho = data["A"], data["rho"]
         tolerance = float(self.parameter(params, "ghc.tolerance").ravel()[0])
-        P = self.projectors(A, self.alpha(params, t), max(tolerance, 1e-12))
+        out = h.problem(q, q_v, qdot_prev, params)
+        activation = self.activation(params, data["sigma"], np.array(out[6]).ravel(), np.array(out[7]).ravel())
+        P = self.projectors(A, self.alpha(params, t), max(tolerance, 1e-12), activation)
         nvar = n * nt + rows
         C = np.zeros((rows + n, nvar))
         for r in range(rows):
