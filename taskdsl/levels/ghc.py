@@ -56,8 +56,10 @@ times an activation h in [0, 1], as Flacco & De Luca activate a unilateral const
 than beta inside the range, h = 1 at and beyond a bound, and the strict priority holds
 exactly where the bound is reached. Lower tasks approach a bound ever more slowly as h
 grows (their velocity along the row is scaled by 1 - h) and the range's own variable pulls
-back beyond it. The default beta of a row is min(0.1, (max - min) / 4) in the task's units
-(0.1 for a one-sided range), so that the middle half of a range leaves lower tasks free.
+back beyond it. The default beta of a row is (max - min) / 4 in the task's units (0.1 for
+a one-sided range), so that the middle half of a range leaves lower tasks free; a narrower
+buffer makes the activation switch faster (on Table II, 0.1 N on the 5-10 N force range gave
+seven times the joint jerk of 1.25 N).
 
 The row order of the task index (and of every matrix here) is the hierarchy's: tasks
 sorted by priority number, spec order within a number.
@@ -198,17 +200,17 @@ def add_parameters(spec: Spec, parameters: ParameterTable) -> None:
 
 #: Per row of a range task: the parameter with its activation buffer beta (task units).
 ACTIVATION_SUFFIX = ".activation_buffer"
-#: beta of a one-sided range, and the cap for two-sided ones (task units).
+#: beta of a one-sided range (task units).
 DEFAULT_ACTIVATION_BUFFER = 0.1
 UNBOUNDED = 1e20  # |bound| at or beyond this: that side does not exist (as in taskdsl.tasks.base)
 
 
 def activation_buffers(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Default beta per row: min(0.1, (max - min) / 4), or 0.1 where a side is open."""
+    """Default beta per row: (max - min) / 4, or 0.1 where a side is open (or max = min)."""
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     two_sided = (np.abs(lower) < UNBOUNDED) & (np.abs(upper) < UNBOUNDED)
     width = np.where(two_sided, upper - lower, np.inf)
-    return np.where(width > 0, np.minimum(DEFAULT_ACTIVATION_BUFFER, 0.25 * width), DEFAULT_ACTIVATION_BUFFER)
+    return np.where(width > 0, 0.25 * width, DEFAULT_ACTIVATION_BUFFER)
 
 
 def quintic(a: float) -> float:
