@@ -12,7 +12,8 @@ position at a goal configuration) and a posture task below it must give:
 * the reach error falls to REACH_TOLERANCE within the bounded run;
 * no hard limit is exceeded beyond LIMIT_TOLERANCE (relative): position of q_v, velocity
   |qdot_v|, acceleration |qdot_v[k] - qdot_v[k-1]| <= a T (from rest), static torque
-  K (q_v[k+1] - q[k]) (the torque the next physics step sees);
+  K (q_v[k+1] - q[k]) (the torque the next physics step sees); and the command lies in the
+  joint safety box [qdot_lower, qdot_upper] that the step reports;
 * every step reports status 0.
 
 Before issue 11.4, reverse_priority's default joint buffer (0.1 rad/s > a T) stalled the LWR
@@ -96,7 +97,7 @@ def closed_loop(controller, q0: np.ndarray, steps: int = STEPS) -> Run:
     period = controller.period
     controller.reset(q0)
     q, q_v, previous = q0.copy(), q0.copy(), np.zeros_like(q0)
-    excess = dict.fromkeys(("position", "velocity", "acceleration", "torque"), 0.0)
+    excess = dict.fromkeys(("position", "velocity", "acceleration", "torque", "box"), 0.0)
     errors, statuses, torque_used = [], set(), 0.0
 
     def note(kind: str, amount: np.ndarray, bound: np.ndarray) -> None:
@@ -108,6 +109,8 @@ def closed_loop(controller, q0: np.ndarray, steps: int = STEPS) -> Run:
         reach = result.tasks["reach"]
         errors.append(float(np.linalg.norm(reach.value - reach.lower)))
         command = result.qdot_v.copy()
+        box_lower, box_upper = result.joint_velocity_lower, result.joint_velocity_upper
+        note("box", np.maximum(box_lower - command, command - box_upper), np.maximum(np.abs(box_lower), np.abs(box_upper)))
         note("velocity", np.abs(command) - velocity, velocity)
         note("acceleration", np.abs(command - previous) - acceleration * period, acceleration * period)
         q_v = q_v + period * command
@@ -227,3 +230,31 @@ def test_ghc_range_activation_matches_the_reference(compiled):
         assert result.ok and expected.status == 0
         np.testing.assert_allclose(result.qdot_v, expected.qdot_v, atol=1e-6)
     assert seen == {"inactive", "partial", "active"}
+
+
+@pytest.mark.parametrize("strategy", ["reverse_priority", "ghc"])
+def test_table2_commands_stay_in_the_joint_safety_box(strategy, tmp_path):
+    """Table II simulated with RP and GHC (MuJoCo): every command lies in the joint safety box,
+    and the acceleration limit yields only where that box is pinned to one value (the torque
+    band q +- tau_max / K drags q_v along faster than a_max: the torque limit wins), on at
+    most 0.1 % of the steps, as for the cascade (tests/sim/test_experiments.py). Before
+    issue 11.4: reverse_priority on 41 of 6000 steps (0.7 %), up to 25 rad/s^2 over."""
+    import dataclasses
+
+    from taskdsl.model import load_robot
+    from taskdsl.sim.log import SimLog
+    from taskdsl.sim.run import simulate
+    from taskdsl.sim.summary import joint_acceleration
+
+    base = pipeline.load(SPECS / "table2_point_to_point.yaml")
+    spec = dataclasses.replace(base, name=f"table2_{strategy}", controller=dataclasses.replace(base.controller, strategy=strategy))
+    controller = pipeline.compile(spec, tmp_path / "controller")
+    result = simulate(spec, controller, load_robot(spec.robot, spec.base_dir), out_dir=tmp_path, progress=False)
+    assert result.completed, result.log.meta["error"]
+    log = SimLog.load(tmp_path)
+    qdot_v, lower, upper = log["qdot_v"], log["qdot_v_lower"], log["qdot_v_upper"]
+    assert np.all(qdot_v >= lower - 1e-12) and np.all(qdot_v <= upper + 1e-12)
+    over = np.abs(joint_acceleration(log)) > np.asarray(log.meta["limits"]["acceleration"]) * (1 + 1e-9)
+    pinned = np.isclose(lower, upper, rtol=0, atol=1e-12)
+    assert not np.any(over & ~pinned), "acceleration limit exceeded although the bounds left room"
+    assert over.any(axis=1).mean() <= 1e-3
