@@ -53,7 +53,7 @@ KEYS: dict[str, dict[str, str]] = {
         "threshold": "Singular values below this epsilon > 0 are damped (eq. 7). Default 0.01.",
         "activation_buffer": "Activation buffer beta_P > 0 of the range tasks' bounds (eq. 21), in the units of the task values. Default 0.1.",
         "deactivation_buffer": "Deactivation buffer beta_V > 0 on the nominal task velocity (eq. 22), in task units per second. Default 0.1.",
-        "joint_buffer": "Deactivation buffer beta_V > 0 of the joint safety velocity bounds, an angular velocity (e.g. '5 deg/s'). Default: per joint min(0.1 rad/s, a_max T / 2) from the acceleration limit and the period; at most a_max T (a wider buffer acts on every smooth command and can make the loop diverge).",
+        "joint_buffer": "Deactivation buffer beta_V > 0 of the joint safety velocity bounds, an angular velocity (e.g. '5 deg/s'). Default: per joint min(0.1 rad/s, a_max T / 2) from the acceleration limit and the period; it must be below a_max T (a wider one acts on every smooth command and can make the loop diverge).",
         "blend": "true: a partly active constraint enters the stages above it in proportion to its activation h (continuous command); false: fully once h > 0, as in the paper (only lambda smooths). Default true.",
     },
     "limits": {
