@@ -47,9 +47,14 @@ def _cmd_compile(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from taskdsl.sim.compare import compare, parse_strategies, write_comparison
+    from taskdsl import pipeline
+    from taskdsl.outdir import claim_folder
+    from taskdsl.sim.compare import DEFAULT_OUT_ROOT, compare, parse_strategies, write_comparison
 
-    comparison = compare(args.spec, parse_strategies(args.strategies), duration=args.duration, out_dir=args.out, progress=not args.no_progress)
+    spec = pipeline.load(args.spec)
+    strategies = parse_strategies(args.strategies)
+    out = claim_folder(args.out or DEFAULT_OUT_ROOT / spec.name, "compare")
+    comparison = compare(spec, strategies, duration=args.duration, out_dir=out, progress=not args.no_progress)
     written = write_comparison(comparison)
     print(comparison.to_markdown())
     print("\nwrote " + ", ".join(str(p) for p in written))
@@ -75,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compile", help="compile a spec to a C controller library in DIR")
     p.add_argument("spec")
-    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder (replaced as a whole)")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder: new, empty or an earlier taskdsl output (replaced as a whole)")
     p.add_argument("--solver", choices=SOLVERS, default=None, help="embedded QP solver (default: the spec's)")
     p.add_argument("--force", action="store_true", help="rebuild even if the spec is unchanged")
     p.set_defaults(func=_cmd_compile)

@@ -5,19 +5,17 @@ Each pass can be run alone; :func:`compile` chains them and reuses an unchanged 
 
 from __future__ import annotations
 
-import json
 import os
-import shutil
 import sys
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from taskdsl.codegen import build_library, c_prefix, emit_sources, spec_digest
+from taskdsl.codegen import build_library, c_prefix, emit_sources, seal_manifest, spec_digest
 from taskdsl.errors import TaskdslError
 from taskdsl.levels import Hierarchy, lower_hierarchy
 from taskdsl.model import Robot, SymbolicKinematics, load_robot, symbolic_kinematics
+from taskdsl.outdir import check_target, damaged_library, read_manifest, replace_folder
 from taskdsl.runtime import Controller
 from taskdsl.spec import Spec, load_spec
 from taskdsl.spec.types import SOLVERS
@@ -51,37 +49,37 @@ def lower(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy
 
 
 def emit_and_build(hierarchy: Hierarchy, out_dir: Path, digest: str, solver: str, progress: Progress) -> Path:
-    """Passes 4-5: C sources rendered into a scratch folder, built, then moved into place.
+    """Passes 4-5: C sources rendered into a scratch folder, built, then swapped into place.
 
-    Nothing is left in ``out_dir`` when a pass fails: the folder is replaced only at the end.
+    ``out_dir`` keeps its old content until the new build is complete, and is replaced only
+    if it is new, empty or a previous taskdsl controller (:mod:`taskdsl.outdir`). The
+    library's name carries the digest, so a process that loaded an earlier build of the
+    same spec name loads this one as itself (ctypes never unloads a library).
     """
     prefix = c_prefix(hierarchy.name)
-    library = f"lib{prefix}.so"
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    try:
+    library = f"lib{prefix}-{digest[:16]}.so"
+
+    def fill(scratch: Path) -> None:
         progress(f"emit C sources ({hierarchy.rows} task rows in {len(hierarchy.levels)} levels)")
         emit_sources(hierarchy, scratch, digest, solver, library)
         progress("build the shared library")
         build_library(scratch, prefix, library)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        scratch.rename(out_dir)
-    except BaseException:
-        shutil.rmtree(scratch, ignore_errors=True)
-        raise
-    return out_dir
+        seal_manifest(scratch, library)
+
+    return replace_folder(out_dir, fill, progress)
 
 
 def _up_to_date(out_dir: Path, digest: str) -> bool:
-    manifest = out_dir / "manifest.json"
-    if not manifest.exists():
-        return False
-    try:
-        data = json.loads(manifest.read_text())
-    except ValueError:
-        return False
-    return data.get("spec_digest") == digest and (out_dir / data.get("library", "")).exists()
+    """The folder holds this digest's build, its library intact (else it is rebuilt)."""
+    manifest = read_manifest(out_dir)
+    return manifest is not None and manifest.get("spec_digest") == digest and damaged_library(out_dir, manifest) is None
+
+
+def _checked_solver(spec: Spec, solver: str | None) -> str:
+    solver = solver or spec.controller.solver
+    if solver not in SOLVERS:
+        raise TaskdslError(f"unknown solver '{solver}'; available: {', '.join(SOLVERS)}")
+    return solver
 
 
 def compile(  # noqa: A001 - the product's verb
@@ -92,14 +90,18 @@ def compile(  # noqa: A001 - the product's verb
     progress: Progress | bool = False,
     force: bool = False,
 ) -> Controller:
-    """Compiles a spec into ``out_dir`` (reusing an unchanged build) and loads it."""
+    """Compiles a spec into ``out_dir`` (reusing an unchanged build) and loads it.
+
+    Raises:
+        SpecError: a bad spec, or an ``out_dir`` taskdsl may not write (see
+            :func:`taskdsl.outdir.check_target`); nothing is written then.
+    """
     report = _stderr if progress is True else (progress or _quiet)
     out_dir = Path(out_dir)
     report("load and check the spec")
     spec = load(source)
-    solver = solver or spec.controller.solver
-    if solver not in SOLVERS:
-        raise TaskdslError(f"unknown solver '{solver}'; available: {', '.join(SOLVERS)}")
+    solver = _checked_solver(spec, solver)
+    check_target(out_dir)
     report("bind to the robot model")
     robot, kinematics = bind(spec)
     digest = spec_digest(spec, robot.digest, solver)

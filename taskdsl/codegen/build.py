@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
 from pathlib import Path
 
 from taskdsl.errors import CompileError, ToolchainError
+from taskdsl.outdir import MANIFEST, file_sha256, owned_entries
 from taskdsl.resources import build_once, cache_dir, codegen_dir
 
 CFLAGS = ("-O3", "-fPIC", "-std=c99", "-D_POSIX_C_SOURCE=200112L")
@@ -47,14 +49,59 @@ def daqp_library() -> Path:
         run_compiler(["ar", "rcs", "libdaqp.a", *objects], work)
         for obj in objects:
             os.remove(obj)
+        (work / _DAQP_DIGEST).write_text(file_sha256(work / "libdaqp.a") + "\n")
 
     build_once(final, build)
+    if not _daqp_intact(final):
+        # A damaged cached archive (a disk error, a killed copy) would fail every link with
+        # a linker message that does not say why: set it aside and build it once more.
+        _discard(final)
+        build_once(final, build)
+        if not _daqp_intact(final):
+            raise ToolchainError(f"the cached DAQP library in {final} is damaged and rebuilding it did not help; "
+                                 f"delete {final} (or the whole cache {cache_dir()}) and retry")
     return final / "libdaqp.a"
+
+
+_DAQP_DIGEST = "libdaqp.a.sha256"
+
+
+def _daqp_intact(folder: Path) -> bool:
+    archive, recorded = folder / "libdaqp.a", folder / _DAQP_DIGEST
+    if not archive.is_file():
+        return False
+    if not recorded.is_file():  # cached before digests were recorded: trust it from now on
+        recorded.write_text(file_sha256(archive) + "\n")
+        return True
+    return recorded.read_text().strip() == file_sha256(archive)
+
+
+def _discard(folder: Path) -> None:
+    aside = folder.with_name(f".{folder.name}.damaged.{os.getpid()}")
+    try:
+        os.rename(folder, aside)  # atomic: another process sees the old folder or none
+    except FileNotFoundError:
+        return
+    shutil.rmtree(aside, ignore_errors=True)
 
 
 def build_library(folder: Path, prefix: str, library: str) -> Path:
     """Compiles the generated sources in ``folder`` into the shared library ``library``."""
     cc = compiler()
     daqp = daqp_library()
-    run_compiler([cc, *CFLAGS, "-shared", "-I", ".", "-I", "daqp/include", "-o", library, f"{prefix}.c", f"{prefix}_problem.c", str(daqp), "-lm"], folder)
+    try:
+        run_compiler([cc, *CFLAGS, "-shared", "-I", ".", "-I", "daqp/include", "-o", library, f"{prefix}.c", f"{prefix}_problem.c", str(daqp), "-lm"], folder)
+    except CompileError as exc:
+        raise CompileError(f"{exc}\n(the cached DAQP library linked here is {daqp}; if the error points at it, "
+                           f"delete {daqp.parent} and taskdsl rebuilds it)") from None
     return folder / library
+
+
+def seal_manifest(folder: Path, library: str) -> dict:
+    """Record the built library's sha256 and the folder's files in its manifest."""
+    path = folder / MANIFEST
+    data = json.loads(path.read_text())
+    data["library_sha256"] = file_sha256(folder / library)
+    data["files"] = sorted({*owned_entries(folder), MANIFEST})
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    return data

@@ -11,8 +11,31 @@ from pathlib import Path
 import numpy as np
 
 from taskdsl.errors import TaskdslError
+from taskdsl.outdir import damaged_library
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
+def _load_library(folder: Path, manifest: dict) -> ctypes.CDLL:
+    """The folder's library, checked against its manifest before and after loading.
+
+    Before: its sha256 (a damaged file is refused instead of crashing the process). After:
+    the spec digest it exports, since a process that once loaded a library of the same path
+    gets the old one back from dlopen.
+    """
+    problem = damaged_library(folder, manifest)
+    if problem is not None:
+        raise TaskdslError(f"{problem}; compile the spec again to rebuild it")
+    path = folder / manifest["library"]
+    try:
+        library = ctypes.CDLL(str(path))
+        built = (ctypes.c_char * 65).in_dll(library, f"{manifest['prefix']}_spec_digest").value.decode()
+    except (OSError, ValueError) as exc:
+        raise TaskdslError(f"{path}: cannot be loaded as a taskdsl controller ({exc}); compile the spec again") from None
+    if built != manifest["spec_digest"]:
+        raise TaskdslError(f"{path}: the loaded library is build {built[:16]}, the manifest says {manifest['spec_digest'][:16]} "
+                           "(a library of this path was loaded earlier in this process); load it in a new process")
+    return library
 
 
 def _output_struct(n: int, rows: int, levels: int) -> type[ctypes.Structure]:
@@ -172,7 +195,7 @@ class Controller:
         self.period = float(m["period"])
         self.joint_names = tuple(m["joint_names"])
         self.task_names = tuple(t["name"] for t in m["tasks"])
-        self._lib = ctypes.CDLL(str(self.folder / m["library"]))
+        self._lib = _load_library(self.folder, m)
         prefix = m["prefix"]
         self._output_type = _output_struct(self.n, self.rows, self.level_count)
         self._create = getattr(self._lib, f"{prefix}_create")

@@ -15,6 +15,8 @@ from pathlib import Path
 from taskdsl.errors import SimulationError
 
 DEFAULT_OUT_ROOT = Path("build") / "sim"
+# What a sim folder may hold from before taskdsl marked its output folders (taskdsl.outdir).
+SIM_OUTPUTS = ("log.npz", "log.csv", "scene.xml", "video.mp4", "tasks.png", "joints.png", "wrench.png", "controller")
 
 
 def add_sim_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -52,11 +54,12 @@ def run_sim_command(args: argparse.Namespace) -> int:
     """
     from taskdsl import pipeline
     from taskdsl.model import load_robot
+    from taskdsl.outdir import claim_folder
     from taskdsl.sim.run import simulate
     from taskdsl.sim.summary import format_summary
 
     spec = pipeline.load(args.spec)
-    out = Path(args.out) if args.out else DEFAULT_OUT_ROOT / spec.name
+    out = claim_folder(Path(args.out) if args.out else DEFAULT_OUT_ROOT / spec.name, "sim", legacy=SIM_OUTPUTS)
     controller = pipeline.compile(spec, out / "controller", progress=not args.no_progress)
     robot = load_robot(spec.robot, spec.base_dir)
     try:
