@@ -93,21 +93,22 @@ def compile(  # noqa: A001 - the product's verb
     """Compiles a spec into ``out_dir`` (reusing an unchanged build) and loads it.
 
     Raises:
-        SpecError: a bad spec, or an ``out_dir`` taskdsl may not write (see
-            :func:`taskdsl.outdir.check_target`); nothing is written then.
+        SpecError: a bad spec, or an ``out_dir`` to build in that taskdsl may not replace
+            (see :func:`taskdsl.outdir.check_target`); nothing is written then. An
+            up-to-date ``out_dir`` is only read (it may be read-only).
     """
     report = _stderr if progress is True else (progress or _quiet)
     out_dir = Path(out_dir)
     report("load and check the spec")
     spec = load(source)
     solver = _checked_solver(spec, solver)
-    check_target(out_dir)
     report("bind to the robot model")
     robot, kinematics = bind(spec)
     digest = spec_digest(spec, robot.digest, solver)
     if not force and _up_to_date(out_dir, digest):
         report(f"up to date: {out_dir}")
         return Controller(out_dir)
+    check_target(out_dir)  # before the long passes: refuse a folder taskdsl may not replace
     report("lower tasks into QP levels")
     hierarchy = lower(spec, robot, kinematics)
     emit_and_build(hierarchy, out_dir, digest, solver, report)

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taskdsl import pipeline
+from taskdsl import outdir, pipeline
 from taskdsl.errors import CompileError, SpecError, TaskdslError
 from taskdsl.outdir import SCRATCH_MARKER, check_target, file_sha256
 from taskdsl.resources import cache_dir
@@ -121,6 +121,15 @@ def test_output_gets_the_users_normal_permissions(tmp_path):
     assert stat.S_IMODE((out / "daqp").stat().st_mode) & 0o055 == 0o055  # others may read it
 
 
+def test_an_up_to_date_folder_is_only_read_so_it_may_be_read_only(tmp_path):
+    out = tmp_path / "ctl"
+    pipeline.compile(TABLE2, out)
+    with undeletable(out, tmp_path):
+        controller = pipeline.compile(TABLE2, out)
+    controller.reset(Q0)
+    assert controller.step(Q0, Q0).ok
+
+
 # -- item 2: each build loadable as itself ---------------------------------------------
 def test_same_process_recompiles_of_an_edited_spec_step_the_new_target(tmp_path):
     out = tmp_path / "ctl"
@@ -161,6 +170,16 @@ def test_concurrent_compiles_into_one_folder_all_succeed(tmp_path):
         assert file_sha256(out / data["library"]) == data["library_sha256"]
         assert sorted(os.listdir(out)) == data["files"]
         assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_without_an_atomic_exchange_the_old_folder_is_moved_aside_first(tmp_path, monkeypatch):
+    monkeypatch.setattr(outdir, "_exchange", lambda a, b: False)  # as on a file system without it
+    out = tmp_path / "ctl"
+    pipeline.compile(TABLE2, out)
+    controller = pipeline.compile(edited_spec(tmp_path, "[0.5, 0.2, 0.6]"), out)
+    controller.reset(Q0)
+    np.testing.assert_allclose(controller.step(Q0, Q0).tasks["reach"].lower, [0.5, 0.2, 0.6])
+    assert leftovers(tmp_path) == []
 
 
 def test_an_undeletable_old_folder_keeps_the_new_build_in_place(tmp_path):

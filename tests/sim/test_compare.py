@@ -15,6 +15,7 @@ import pytest
 from taskdsl.cli import main
 from taskdsl.errors import SimulationError, SpecError, TaskdslError
 from taskdsl.levels import STRATEGIES, Strategy
+from taskdsl.outdir import MARKER
 from taskdsl.sim import compare as compare_module
 from taskdsl.sim.compare import (
     FIGURE,
@@ -104,6 +105,7 @@ def test_non_applicable_strategy_is_a_row_not_a_crash(compared):
 def test_unstable_run_is_a_failed_row_scored_on_its_partial_log(compared, tmp_path, monkeypatch, capsys):
     out = tmp_path / "unstable"
     shutil.copytree(compared[3] / "cascade" / "controller", out / "cascade" / "controller")  # reused build
+    shutil.copy(compared[3] / MARKER, out)  # in a folder marked as compare output (taskdsl.outdir)
     simulate = compare_module.simulate
 
     def unstable(*args, **kwargs):
