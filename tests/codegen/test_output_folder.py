@@ -266,10 +266,10 @@ def test_a_compile_killed_midway_leaves_a_scratch_folder_the_next_run_removes(tm
 
 @pytest.fixture
 def private_cache(tmp_path, monkeypatch):
-    """A cache of its own (the bridge and symbolic functions copied from the shared one)."""
+    """A cache of its own (the bridge, symbolic functions and DAQP copied from the shared one)."""
     shared, private = cache_dir(), tmp_path / "cache"
     private.mkdir()
-    for folder in [*shared.glob("bridge-*"), *shared.glob("functions-*")]:
+    for folder in [*shared.glob("bridge-*"), *shared.glob("functions-*"), *shared.glob("daqp-*")]:
         if folder.is_dir():
             shutil.copytree(folder, private / folder.name, symlinks=True)
     monkeypatch.setenv("TASKDSL_CACHE", str(private))
