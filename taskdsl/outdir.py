@@ -151,6 +151,9 @@ def check_target(path: str | os.PathLike, kind: str = CONTROLLER, legacy: Iterab
             foreign = _foreign_entries(path, kind, legacy)
         except OSError as exc:
             _refuse(path, f"cannot read the folder ({exc.strerror})")
+        if foreign is None and kind == CONTROLLER and (path / MANIFEST).is_file():
+            _refuse(path, f"its {MANIFEST} is unreadable or not taskdsl's, so taskdsl cannot tell its files from yours; "
+                          "if it is a damaged taskdsl output, delete it yourself, else give another folder")
         if foreign is None:
             _refuse(path, f"is not empty and not {what} output taskdsl wrote; taskdsl writes only into a new or empty "
                           "folder or one it wrote before: give another folder (or move its files away)")

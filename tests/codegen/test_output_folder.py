@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import signal
+import socket
 import stat
 import subprocess
 import sys
@@ -106,6 +107,29 @@ def test_a_previous_output_is_replaced_but_not_if_the_user_added_a_file(tmp_path
     with pytest.raises(SpecError, match=r"holds files taskdsl did not write \(notes.txt\)"):
         pipeline.compile(TABLE2, out)
     assert (out / "notes.txt").read_text() == "mine" and manifest(out)["spec_digest"] == controller.manifest["spec_digest"]
+
+
+def test_a_folder_with_a_damaged_manifest_is_not_replaced(tmp_path):
+    out = tmp_path / "ctl"
+    pipeline.compile(TABLE2, out)
+    text = (out / "manifest.json").read_text()
+    (out / "manifest.json").write_text(text[: len(text) // 2])
+    before = sorted(os.listdir(out))
+    with pytest.raises(SpecError, match="manifest.json is unreadable or not taskdsl's"):
+        pipeline.compile(TABLE2, out)
+    assert sorted(os.listdir(out)) == before
+
+
+def test_a_sim_folder_from_before_the_marker_is_recognised_by_its_names(tmp_path):
+    from taskdsl.sim.cli import SIM_OUTPUTS
+
+    run = tmp_path / "run"
+    pipeline.compile(TABLE2, run / "controller")
+    (run / "log.csv").write_text("t\n")
+    assert check_target(run, "sim", SIM_OUTPUTS) == run
+    (run / "notes.txt").write_text("mine")
+    with pytest.raises(SpecError, match="not a taskdsl sim output"):
+        check_target(run, "sim", SIM_OUTPUTS)
 
 
 def test_output_gets_the_users_normal_permissions(tmp_path):
@@ -242,6 +266,18 @@ def test_stale_scratch_folders_of_taskdsl_are_removed_and_others_kept(tmp_path):
     pipeline.compile(TABLE2, out)
     assert not dead.exists()
     assert alive.exists() and unmarked.exists()
+
+
+def test_an_old_scratch_folder_is_removed_even_if_its_pid_is_in_use(tmp_path):
+    old = tmp_path / f".ctl.taskdsl-tmp.{os.getppid()}.0a1b2f"
+    old.mkdir()
+    (old / SCRATCH_MARKER).write_text(json.dumps({"pid": os.getppid(), "host": socket.gethostname()}))
+    outdir.remove_stale_scratch(tmp_path / "ctl")
+    assert old.exists()  # its process may still be building
+    hours_ago = time.time() - 2 * outdir.STALE_AFTER_S
+    os.utime(old, (hours_ago, hours_ago))
+    outdir.remove_stale_scratch(tmp_path / "ctl")
+    assert not old.exists()
 
 
 def test_a_compile_killed_midway_leaves_a_scratch_folder_the_next_run_removes(tmp_path):
