@@ -24,15 +24,17 @@ Properties, for every spec and state:
    achieves (:func:`lexicographic`, casadi qpOASES), within :func:`priority_tolerance`;
    the comparison stops at the first level where the C result is strictly better.
 
-A failed level (status k > 0) must return the safe fallback (zero clipped to the joint
-bounds), and at least half of each spec's states must solve. DAQP's false infeasibility
-(a level fails that qpOASES solves; README "Safety and failure behaviour") is far from rare
-on these random specs when rho <= 1e-4 and the rows are large (wrench tasks on inner links,
-joint torque tasks): the shrunk cases are kept as strict xfails at the end of this file.
+A failed level k (status k > 0) must return the answer of the levels above it (the strict
+priority property holds for levels 1..k-1; for k = 1, zero clipped to the joint bounds), and
+at least half of each spec's states must solve. A failed level is DAQP's false
+infeasibility (a level fails that qpOASES solves), possible on badly scaled levels: rho <= 1e-4
+and rows of norm 1e4 or more (wrench tasks on inner links near singular configurations);
+``benchmarks/badly_scaled.py`` measures how rare the cascade's answers make it.
 
 CI repeatability: ``derandomize=True`` (a fixed sequence of examples, no database):
-:data:`SPECS_PER_ROBOT` specs per robot, about 30 s each. Shrunk failures found while
-writing these tests are kept at the end, as ``@example`` cases or strict xfails.
+:data:`SPECS_PER_ROBOT` specs per robot, about 30 s each. Which examples are drawn still
+depends on the Hypothesis version, so every failure a version found is kept at the end for
+good, as an ``@example`` (or a test of its own), whatever version runs the suite.
 """
 
 from __future__ import annotations
@@ -400,18 +402,20 @@ def check_spec_properties(spec: Spec, seed: int) -> None:
             assert rho >= RHO_MIN
             reference = lexicographic(hierarchy, A, vel_lower, vel_upper, result.joint_velocity_lower,
                                       result.joint_velocity_upper, rho)
-            if result.status > 0:
+            solved_levels = hierarchy.levels
+            if result.status > 0:  # the answer of the levels above the failed one (level 1: zero clipped)
                 failed += 1
-                np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
-                continue
+                solved_levels = hierarchy.levels[: result.status - 1]
+                if result.status == 1:
+                    np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
             assert np.all(np.isfinite(result.sigma)) and np.all(np.isfinite(result.slack))
             assert np.all(result.sigma_lower <= result.sigma_upper), "task bounds crossed"
             assert np.all(result.velocity_lower <= result.velocity_upper), "task velocity bounds crossed"
             if not reference.ok:
                 continue
-            # 4. strict priority, lexicographically
+            # 4. strict priority, lexicographically (over the levels solved)
             retried = any(flag > 10 for flag in result.level_status)
-            for level, achieved_ref in zip(hierarchy.levels, reference.violations):
+            for level, achieved_ref in zip(solved_levels, reference.violations):
                 tol = priority_tolerance(reference, level.weights, retried)
                 rows = slice(level.offset, level.offset + level.dim)
                 s = violation(A[rows], result.qdot_v, vel_lower[rows], vel_upper[rows])

@@ -63,7 +63,9 @@ def test_compiled_cascade_matches_qpoases_reference(spec, compiled):
             continue
         if result.status != 0:
             failures += 1
-            np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
+            assert result.status > 0, result.status
+            if result.status == 1:
+                np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
             continue
         compared += 1
         retries += any(flag > 10 for flag in result.level_status)

@@ -41,7 +41,7 @@ def assert_defined(result, statuses=(0,)) -> None:
     assert np.all(result.qdot_v <= result.joint_velocity_upper + 1e-9)
     if result.status == -1:
         assert np.all(result.qdot_v == 0.0)
-    elif result.status != 0:
+    elif result.status in (-2, 1):  # a failed first level: nothing to keep from levels above
         np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
 
 
