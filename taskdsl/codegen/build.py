@@ -49,40 +49,10 @@ def daqp_library() -> Path:
         run_compiler(["ar", "rcs", "libdaqp.a", *objects], work)
         for obj in objects:
             os.remove(obj)
-        (work / _DAQP_DIGEST).write_text(file_sha256(work / "libdaqp.a") + "\n")
 
+    # build_once checks the entry's recorded digests and rebuilds a damaged archive.
     build_once(final, build)
-    if not _daqp_intact(final):
-        # A damaged cached archive (a disk error, a killed copy) would fail every link with
-        # a linker message that does not say why: set it aside and build it once more.
-        _discard(final)
-        build_once(final, build)
-        if not _daqp_intact(final):
-            raise ToolchainError(f"the cached DAQP library in {final} is damaged and rebuilding it did not help; "
-                                 f"delete {final} (or the whole cache {cache_dir()}) and retry")
     return final / "libdaqp.a"
-
-
-_DAQP_DIGEST = "libdaqp.a.sha256"
-
-
-def _daqp_intact(folder: Path) -> bool:
-    archive, recorded = folder / "libdaqp.a", folder / _DAQP_DIGEST
-    if not archive.is_file():
-        return False
-    if not recorded.is_file():  # cached before digests were recorded: trust it from now on
-        recorded.write_text(file_sha256(archive) + "\n")
-        return True
-    return recorded.read_text().strip() == file_sha256(archive)
-
-
-def _discard(folder: Path) -> None:
-    aside = folder.with_name(f".{folder.name}.damaged.{os.getpid()}")
-    try:
-        os.rename(folder, aside)  # atomic: another process sees the old folder or none
-    except FileNotFoundError:
-        return
-    shutil.rmtree(aside, ignore_errors=True)
 
 
 def build_library(folder: Path, prefix: str, library: str) -> Path:

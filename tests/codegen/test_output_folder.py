@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -327,7 +328,8 @@ def test_a_link_failure_names_the_cache_folder_to_clear(tmp_path, private_cache)
     pipeline.compile(TABLE2, tmp_path / "ctl")
     (archive,) = private_cache.glob("daqp-*/libdaqp.a")
     archive.write_bytes(b"not an archive")  # damaged together with its recorded digest
-    (archive.parent / "libdaqp.a.sha256").write_text(file_sha256(archive) + "\n")
+    sums = archive.parent / "SHA256SUMS"
+    sums.write_text(re.sub(r"^[0-9a-f]{64}(?= - libdaqp\.a$)", file_sha256(archive), sums.read_text(), flags=re.M))
     with pytest.raises(CompileError, match=f"delete {archive.parent} and taskdsl rebuilds it"):
         pipeline.compile(edited_spec(tmp_path, "[0.5, 0.2, 0.6]"), tmp_path / "ctl")
     assert manifest(tmp_path / "ctl")["library_sha256"]  # the previous build is still in place
