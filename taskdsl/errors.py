@@ -59,3 +59,7 @@ class CompileError(TaskdslError):
 
 class SimulationError(TaskdslError):
     """The simulation could not continue (e.g. it went unstable); the log so far is kept."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C stopped a run; ``.log`` (when set) is the partial log, already written."""

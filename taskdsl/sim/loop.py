@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from taskdsl.codegen.build import compiler, run_compiler
-from taskdsl.errors import SimulationError
+from taskdsl.errors import SimulationError, ToolchainError
 from taskdsl.resources import build_once, cache_dir, sim_dir
 from taskdsl.runtime import Controller
 
@@ -68,7 +68,7 @@ def library() -> Path:
     package, include = _mujoco_dirs()
     libmujoco = next(iter(sorted(package.glob("libmujoco.so*"))), None)
     if libmujoco is None:
-        raise SimulationError(f"the mujoco wheel in {package} has no libmujoco.so to link the simulation loop against")
+        raise ToolchainError(f"the mujoco wheel in {package} has no libmujoco.so to link the simulation loop against; reinstall mujoco")
     cc = compiler()
     key = hashlib.sha256(source.read_bytes())
     for part in (mujoco.__version__, str(libmujoco), cc, *CFLAGS):
@@ -108,19 +108,21 @@ def _address(a: np.ndarray) -> int:
 
 
 class ImpedanceLoop:
-    """``steps`` control periods of ``controller`` driving ``arm``, logged into arrays.
+    """Control periods of ``controller`` driving ``arm``, logged into arrays of ``steps``
+    rows: rows ``origin .. origin + steps - 1`` of the run (:meth:`shift` moves them on, so a
+    run of any length streams through a window of fixed size).
 
     Args:
         arm: the :class:`~taskdsl.sim.run.ImpedanceArm`, reset to its initial state.
         controller: a compiled :class:`~taskdsl.runtime.Controller` (called from C), or any
             object with ``n`` and ``step(q, q_v)`` returning ``qdot_v`` and ``status``.
-        steps: how many control periods the arrays hold.
+        steps: how many control periods the arrays hold at a time.
         q_v0: the virtual set point at step 0.
         record: ``record(k, result)`` for a Python controller's results (the log's).
         raw: a compiled controller's output rows to fill, ``(doubles, ints)`` arrays of
             ``steps`` rows laid out as its ``output_layout``; ``None``: not kept.
 
-    Attributes (row k = control step k; filled up to :attr:`rows`):
+    Attributes (row k = control step origin + k; filled up to :attr:`rows` - origin):
         q, qdot: the measured state the controller saw; q_v: ``steps + 1`` rows, the set
         point (row k + 1 is what step k commanded); tau: the motor command before MuJoCo
         clipped it; sensors: the tool's raw force/torque readings (NaN without a tool).
@@ -130,6 +132,9 @@ class ImpedanceLoop:
         self.arm, self.controller = arm, controller  # both own memory the C side points into
         n = len(q_v0)
         self.period = arm.period
+        self.steps = steps
+        #: The control step of row 0 of the arrays.
+        self.origin = 0
         # NaN-filled, which also maps every page now: np.zeros would leave that to the loop's
         # first writes, and the process would grow while it runs.
         self.q, self.qdot, self.tau = (np.full((steps, n), math.nan) for _ in range(3))
@@ -188,7 +193,7 @@ class ImpedanceLoop:
             try:
                 result = controller.step(self.q[k], self.q_v[k])
                 if record is not None:
-                    record(k, result)
+                    record(self.origin + k, result)
                 out[:] = result.qdot_v
                 return int(result.status)
             except BaseException as exc:  # ctypes would print and drop it: hand it over
@@ -202,13 +207,26 @@ class ImpedanceLoop:
 
     @property
     def rows(self) -> int:
-        """Log rows written (control steps the controller answered)."""
-        return self._s.rows
+        """Log rows written since the start of the run (control steps the controller answered)."""
+        return self.origin + self._s.rows
 
     @property
     def commanded(self) -> int:
-        """Control periods whose torque was sent to the arm."""
-        return self._s.commanded
+        """Control periods whose torque was sent to the arm since the start of the run."""
+        return self.origin + self._s.commanded
+
+    def shift(self) -> None:
+        """Move the arrays on: row 0 becomes the next step (the rows so far are read).
+
+        Only between whole steps (every answered step commanded); the next step's q_v,
+        already in the row after the last, moves to row 0.
+        """
+        s = self._s
+        if s.rows != s.commanded:
+            raise ValueError("the loop stopped inside a step: nothing to shift to")
+        self.q_v[0] = self.q_v[s.rows]
+        self.origin += s.rows
+        s.rows = s.commanded = 0
 
     def run(self, k0: int, k1: int) -> None:
         """Control steps ``k0 .. k1 - 1``.
@@ -220,7 +238,9 @@ class ImpedanceLoop:
             Exception: whatever a Python controller's ``step`` raised.
         """
         s = self._s
-        failure = _functions().impedance_loop_run(ctypes.byref(s), k0, k1)
+        if not (self.origin + s.rows == k0 <= k1 <= self.origin + self.steps):
+            raise ValueError(f"steps {k0}..{k1} do not follow row {self.rows} within the arrays' {self.steps} rows")
+        failure = _functions().impedance_loop_run(ctypes.byref(s), k0 - self.origin, k1 - self.origin)
         if failure == _LOOP_OK:
             return
         if failure == _ABORTED:
@@ -228,10 +248,10 @@ class ImpedanceLoop:
             raise error
         if failure == _NOT_FINITE:
             raise SimulationError(
-                f"the controller returned a non-finite qdot_v at t = {(s.rows - 1) * self.period:.3f} s "
+                f"the controller returned a non-finite qdot_v at t = {(self.rows - 1) * self.period:.3f} s "
                 f"(status {int(s.failure_detail)})"
             )
-        t = s.commanded * self.arm.period_exact
+        t = self.commanded * self.arm.period_exact
         if failure == _WARNING:
             name = mujoco.mjtWarning(int(s.failure_detail)).name
             raise SimulationError(f"the simulation went unstable at t = {t:.3f} s: MuJoCo reported {name} (and reset the state)")

@@ -24,7 +24,11 @@ controller's static wrench estimate (Pinocchio).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import shutil
+import signal
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,9 +37,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from taskdsl.errors import SimulationError
+from taskdsl.errors import Diagnostic, Interrupted, Location, SimulationError, SpecError
+from taskdsl.levels.hierarchy import DEFAULT_ACCELERATION
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
-from taskdsl.sim.log import LogBuffer, SimLog
+from taskdsl.sim.log import IN_MEMORY_LOG_BYTES, WINDOW_STEPS, LogFile, LogWindow, MemoryLog, SimLog, log_bytes, replaced_atomically
 from taskdsl.sim.loop import ImpedanceLoop
 from taskdsl.sim.progress import Progress
 from taskdsl.sim.scene import Scene, build_scene, initial_configuration, scene_of
@@ -102,7 +107,8 @@ def effective_limits(spec, robot) -> dict[str, list[float]]:
 
     Returns:
         ``position_lower``, ``position_upper`` (rad), ``velocity`` (rad/s), ``acceleration``
-        (rad/s^2, ``inf`` when unlimited), ``torque`` (Nm, the static impedance torque bound)
+        (rad/s^2; the controller's own default, ``DEFAULT_ACCELERATION``, when the spec gives
+        none), ``torque`` (Nm, the static impedance torque bound)
         and ``motor_torque`` (Nm, the robot's rating, used as the motors' range).
     """
     n = robot.nq
@@ -116,7 +122,7 @@ def effective_limits(spec, robot) -> dict[str, list[float]]:
         "position_lower": lower.tolist(),
         "position_upper": upper.tolist(),
         "velocity": _per_joint(lim.velocity, n, robot.velocity_limit).tolist(),
-        "acceleration": _per_joint(lim.acceleration, n, math.inf).tolist(),
+        "acceleration": _per_joint(lim.acceleration, n, DEFAULT_ACCELERATION).tolist(),
         "torque": _per_joint(lim.torque, n, robot.torque_limit).tolist(),
         "motor_torque": np.asarray(robot.torque_limit, float).tolist(),
     }
@@ -189,6 +195,24 @@ class ImpedanceArm:
     def active_disturbances(self, t: float) -> tuple[int, ...]:
         """Indices of the disturbances acting at time ``t``."""
         return tuple(i for i, (_, _, _, start, end) in enumerate(self._disturbances) if start <= t < end)
+
+    def disturbance_changes(self, period: float, steps: int) -> list[int]:
+        """The steps k in 1 .. steps - 1 at which the active disturbances (at t = k period)
+        differ from those of step k - 1, sorted; found from the disturbances' start and
+        end times, not by testing every step."""
+        candidates = set()
+        for *_, start, end in self._disturbances:
+            for edge in (start, end):
+                if not (0.0 < edge <= steps * period):
+                    continue
+                k = math.ceil(edge / period)  # the first k with k period >= edge, up to rounding
+                while k > 0 and (k - 1) * period >= edge:
+                    k -= 1
+                while k * period < edge:
+                    k += 1
+                candidates.add(k)
+        return sorted(k for k in candidates
+                      if 0 < k < steps and self.active_disturbances(k * period) != self.active_disturbances((k - 1) * period))
 
     def apply_disturbances(self, t: float) -> None:
         """Set ``xfrc_applied`` from the disturbances active at time ``t``."""
@@ -313,6 +337,11 @@ def simulate(
 ) -> SimResult:
     """Simulate ``spec``'s scene with ``controller`` driving the impedance-controlled arm.
 
+    With ``out_dir`` the log streams to disk as the run goes (:class:`~taskdsl.sim.log.LogFile`:
+    memory stays flat however long the run) and the returned log is that file, memory-mapped;
+    without it the whole log is kept in memory, which limits it to
+    :data:`~taskdsl.sim.log.IN_MEMORY_LOG_BYTES`.
+
     Args:
         spec: the :class:`~taskdsl.spec.types.Spec` (its ``scene:`` and ``controller:``).
         controller: the compiled controller (:class:`taskdsl.runtime.Controller`).
@@ -328,10 +357,14 @@ def simulate(
         The :class:`SimResult` with the log.
 
     Raises:
-        SpecError: bad scene input (located).
+        SpecError: bad scene input (located), or a duration whose log does not fit (on the
+            disk of ``out_dir``, or in memory without one), located at the duration.
         SimulationError: the simulation went unstable, the controller returned a
             non-finite velocity, or video/viewer cannot run; the log written so far is
-            saved to ``out_dir`` first and attached to the exception as ``exc.log``.
+            saved to ``out_dir`` first (marked partial) and attached to the exception as
+            ``exc.log``.
+        Interrupted: Ctrl-C (a ``KeyboardInterrupt``); the log so far is saved the same way,
+            marked ``interrupted``, and attached as ``exc.log``.
     """
     from taskdsl.sim import video as video_mod  # rendering modules load only when used
 
@@ -345,16 +378,14 @@ def simulate(
         raise SimulationError(f"the controller has {controller.n} joints, the robot {n}")
     stiffness = _per_joint(spec.controller.stiffness, n, 0.0)
     total = float(scene_spec.duration if duration is None else duration)
+    duration_at = scene_spec.where("duration") if duration is None else Location("--duration")
     if not (math.isfinite(total) and total > 0):
-        raise SimulationError(f"the duration must be a positive number of seconds; got {duration!r}")
+        raise SpecError(f"the duration must be a positive number of seconds; got {total!r}", duration_at)
     steps = int(round(total * rate))
     out = Path(out_dir) if out_dir is not None else None
     if video and out is None:
         raise SimulationError("video=True needs an out_dir to write video.mp4 into")
 
-    arm = ImpedanceArm(scene, stiffness, period, scene_spec.disturbances)
-    arm.reset(q0)
-    controller.reset(q0.copy())
     meta = {
         "spec": spec.name,
         "joint_names": list(robot.joint_names),
@@ -366,77 +397,116 @@ def simulate(
         "tool_frame": scene.tool_frame,
         "initial": q0.tolist(),
     }
-    buf = LogBuffer(steps, n, meta, getattr(controller, "manifest", None), getattr(controller, "output_layout", None))
-    a = buf.arrays
+    window = LogWindow(max(1, min(steps, WINDOW_STEPS)), n, meta, getattr(controller, "manifest", None),
+                       getattr(controller, "output_layout", None))
+    _check_log_fits(window, steps, total, out, duration_at)
+    arm = ImpedanceArm(scene, stiffness, period, scene_spec.disturbances)
+    arm.reset(q0)
+    controller.reset(q0.copy())
+    memory = MemoryLog(steps) if out is None else None
+    if memory is not None and window.complete:
+        memory.reserve(window.row_shapes())  # mapped now: the process does not grow during the run
+    log_file = LogFile(out) if out is not None else None
+    sinks = [sink for sink in (memory, log_file) if sink is not None]
 
-    recorder = video_mod.VideoRecorder(scene, out / "video.mp4") if video else None
-    live = video_mod.ViewerSession(arm) if viewer else None
-    bar = Progress(total, enabled=progress)
-    if recorder is not None:
-        recorder.capture(arm.data, 0.0)
-    # The loop writes q, qdot, q_v, the motor command and the tool's raw sensor readings
-    # (tool frame) per step; the tool's pose, the world-axes wrench and the static
-    # estimate follow from the logged q after the run.
-    loop = ImpedanceLoop(arm, controller, steps, q0, record=buf.record_controller, raw=buf.raw)
-    # Chunks end where a disturbance starts or stops, and every 0.05 simulated s for the
-    # progress bar (every step when frames are rendered).
-    chunk = 1 if (recorder is not None or live is not None) else max(1, int(rate / 20))
-    ends = set(range(chunk, steps, chunk)) | {steps}
-    active = [arm.active_disturbances(k * period) for k in range(steps)] if scene_spec.disturbances else None
-    if active is not None:
-        ends |= {k for k in range(1, steps) if active[k] != active[k - 1]}
-    error: SimulationError | None = None
-    start = time.perf_counter()
-    try:
-        k = 0
-        for end in sorted(ends):
-            if active is not None:
-                arm.apply_disturbances(k * period)
-            loop.run(k, end)
-            k = end
-            if recorder is not None:
-                recorder.capture(arm.data, arm.time)
-            if live is not None:
-                live.sync(arm.time, start)
-            bar.update(arm.time)
-    except SimulationError as exc:
-        error = exc
-    finally:
-        wall = time.perf_counter() - start
-        buf.rows = loop.rows
-        bar.close()
+    with contextlib.ExitStack() as cleanup:
+        stop = cleanup.enter_context(_DeferredInterrupt())
+        if log_file is not None:
+            cleanup.callback(log_file.discard)  # the temporary files, whatever happens
+        video_path = cleanup.enter_context(replaced_atomically(out / "video.mp4", ".tmp.mp4")) if video else None
+        recorder = video_mod.VideoRecorder(scene, video_path) if video else None
+        live = video_mod.ViewerSession(arm) if viewer else None
+        bar = Progress(total, enabled=progress)
         if recorder is not None:
-            recorder.close()
-        if live is not None:
-            live.close()
+            recorder.capture(arm.data, 0.0)
+        # The loop writes q, qdot, q_v, the motor command and the tool's raw sensor readings
+        # (tool frame) per step into a window of rows; the tool's pose, the world-axes wrench
+        # and the static estimate follow from the logged q when the window is full.
+        loop = ImpedanceLoop(arm, controller, window.capacity, q0, record=window.record_controller, raw=window.raw)
 
-    rows, commanded, q_v = loop.rows, loop.commanded, loop.q_v
-    a["t"][:rows] = np.arange(rows) * period
-    for key in ("q", "qdot"):
-        a[key][:rows] = getattr(loop, key)[:rows]
-    a["q_v"][:rows] = q_v[:rows]
-    a["tau"][:commanded] = arm.clip_to_motors(loop.tau[:commanded])
-    a["tau_impedance"][:commanded] = stiffness * (q_v[1 : commanded + 1] - loop.q[:commanded])
-    if scene.tool_site >= 0:
-        sensor_log = loop.sensors
-        q_rows = loop.q[:rows]
-        position, rotation, jac = tool_kinematics(robot, scene.tool_frame, q_rows)
-        a["tool_position"][:rows] = position
-        a["wrench_measured"][:rows, :3] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, :3])
-        a["wrench_measured"][:rows, 3:] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, 3:])
-        # The estimate at the controller's inputs (q_v[k], q[k]): the value its wrench task sees.
-        a["wrench_estimate"][:rows] = static_wrench_estimate(
-            robot, scene.tool_frame, q_rows, stiffness * (q_v[:rows] - q_rows), jac=jac
-        )
-    log = buf.finish(rows, completed=error is None, error=str(error) if error else None)
-    meta["wall_time"] = wall
-    if out is not None:
-        log.save(out)
-        if scene.xml:
-            (out / "scene.xml").write_text(scene.xml)
+        def flush() -> None:
+            """Complete the window's rows, hand them to the log's sinks."""
+            origin = window.origin
+            rows, commanded = loop.rows - origin, loop.commanded - origin
+            a = window.arrays
+            a["t"][:rows] = np.arange(origin, origin + rows) * period
+            for key in ("q", "qdot"):
+                a[key][:rows] = getattr(loop, key)[:rows]
+            a["q_v"][:rows] = loop.q_v[:rows]
+            a["tau"][:commanded] = arm.clip_to_motors(loop.tau[:commanded])
+            a["tau_impedance"][:commanded] = stiffness * (loop.q_v[1 : commanded + 1] - loop.q[:commanded])
+            if scene.tool_site >= 0 and rows:
+                sensor_log = loop.sensors
+                q_rows = loop.q[:rows]
+                position, rotation, jac = tool_kinematics(robot, scene.tool_frame, q_rows)
+                a["tool_position"][:rows] = position
+                a["wrench_measured"][:rows, :3] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, :3])
+                a["wrench_measured"][:rows, 3:] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, 3:])
+                # The estimate at the controller's inputs (q_v[k], q[k]): the value its wrench task sees.
+                a["wrench_estimate"][:rows] = static_wrench_estimate(
+                    robot, scene.tool_frame, q_rows, stiffness * (loop.q_v[:rows] - q_rows), jac=jac
+                )
+            chunk_rows = window.chunk(rows)
+            for sink in sinks:
+                sink.append(chunk_rows, meta)
+
+        # Chunks end where a disturbance starts or stops, where the window is full, and every
+        # 0.05 simulated s for the progress bar (every step when frames are rendered).
+        chunk = 1 if (recorder is not None or live is not None) else max(1, int(rate / 20))
+        changes = arm.disturbance_changes(period, steps) if scene_spec.disturbances else []
+        error: BaseException | None = None
+        start = time.perf_counter()
+        try:
+            k = 0
+            for end in _chunk_ends(steps, chunk, window.capacity, changes):
+                if scene_spec.disturbances:
+                    arm.apply_disturbances(k * period)
+                loop.run(k, end)
+                k = end
+                if recorder is not None:
+                    recorder.capture(arm.data, arm.time)
+                if live is not None:
+                    live.sync(arm.time, start)
+                bar.update(arm.time)
+                if stop.requested:
+                    raise KeyboardInterrupt
+                if k - window.origin == window.capacity and k < steps:
+                    flush()
+                    window.advance(window.capacity)
+                    loop.shift()
+        except BaseException as exc:  # noqa: BLE001  (Ctrl-C and a stand-in's errors too: the log is kept, then it is raised again)
+            error = exc
+        finally:
+            wall = time.perf_counter() - start
+            bar.close()
+            if recorder is not None:
+                recorder.close()
+            if live is not None:
+                live.close()
+
+        rows = loop.rows
+        flush()
+        meta.update(_outcome(error, rows, period))
+        meta["wall_time"] = wall
+        if log_file is not None:
+            log_file.commit(meta)
+            log = SimLog.load(out, mmap=True)
+            if scene.xml:
+                with replaced_atomically(out / "scene.xml") as tmp:
+                    tmp.write_text(scene.xml)
+        else:
+            log = memory.log(meta)
+
     if error is not None:
         where = f"; the log up to then is in {out}" if out is not None else ""
-        failure = SimulationError(f"{error}{where}")
+        if isinstance(error, SimulationError):
+            failure: BaseException = SimulationError(f"{error}{where}")
+        elif isinstance(error, KeyboardInterrupt):
+            failure = Interrupted(f"{meta['error']}{where}")
+        else:
+            with contextlib.suppress(AttributeError):
+                error.log = log  # type: ignore[attr-defined]
+            raise error
         failure.log = log  # type: ignore[attr-defined]
         raise failure from error
     return SimResult(
@@ -444,5 +514,88 @@ def simulate(
         scene=scene,
         wall_time=wall,
         out_dir=out,
-        video_path=recorder.path if recorder is not None else None,
+        video_path=out / "video.mp4" if video else None,
     )
+
+
+class _DeferredInterrupt:
+    """Ctrl-C during a run: the first asks the loop to stop after its chunk, so the log so
+    far is written whole (and marked); a second one interrupts at once. Only where Python's
+    own SIGINT handler is installed (the main thread, no handler of the caller's)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._installed = False
+
+    def __enter__(self) -> _DeferredInterrupt:
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc) -> None:
+        if self._installed:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def _outcome(error: BaseException | None, rows: int, period: float) -> dict[str, Any]:
+    """The log's ``completed``, ``partial``, ``interrupted``, ``stopped_at`` and ``error``."""
+    if error is None:
+        return {"completed": True, "partial": False, "interrupted": False, "stopped_at": None, "error": None}
+    stopped_at = max(rows - 1, 0) * period
+    if isinstance(error, KeyboardInterrupt):
+        message = f"interrupted (Ctrl-C) at t = {stopped_at:.3f} s"
+    elif isinstance(error, SimulationError):
+        message = str(error)
+    else:
+        message = f"{type(error).__name__}: {error}"
+    return {"completed": False, "partial": True, "interrupted": isinstance(error, KeyboardInterrupt),
+            "stopped_at": stopped_at, "error": message}
+
+
+def _chunk_ends(steps: int, every: int, window: int, changes: Sequence[int]):
+    """The steps at which the loop's chunks end, in order: every ``every`` steps, at each
+    multiple of ``window``, at each of ``changes`` and at ``steps``."""
+    pending = iter(changes)
+    change = next(pending, steps)
+    k = 0
+    while k < steps:
+        end = min((k // every + 1) * every, (k // window + 1) * window, change, steps)
+        while change <= end and change < steps:
+            change = next(pending, steps)
+        yield end
+        k = end
+
+
+def _check_log_fits(window: LogWindow, steps: int, total: float, out: Path | None, where: Location | None) -> None:
+    """Refuse a duration whose log cannot be kept: on ``out``'s disk, or in memory without ``out``.
+
+    Raises:
+        SpecError: located at the duration, with the longest duration that fits.
+    """
+    npz_bytes, csv_bytes = log_bytes(window.row_shapes(), steps)
+    per_second = (npz_bytes + 1) / total
+    if out is None:
+        if npz_bytes > IN_MEMORY_LOG_BYTES:
+            raise SpecError(Diagnostic(where, (
+                f"a {total:g} s run logs {npz_bytes / 1e9:.3g} GB, more than the {IN_MEMORY_LOG_BYTES / 1e9:.3g} GB "
+                f"a log kept in memory may take (about {IN_MEMORY_LOG_BYTES / per_second:.0f} s here); "
+                "give an output folder to stream the log to disk, or a shorter duration")))
+        return
+    # The npz's parts, the npz assembled from them, and the CSV, at once (the parts go after).
+    need = 2 * npz_bytes + csv_bytes
+    probe = out
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    free = shutil.disk_usage(probe).free
+    if need > free:
+        raise SpecError(Diagnostic(where, (
+            f"a {total:g} s run needs up to {need / 1e9:.3g} GB of disk for its log in {out} "
+            f"(log.npz {npz_bytes / 1e9:.3g} GB, log.csv up to {csv_bytes / 1e9:.3g} GB, and the npz "
+            f"once more while it is assembled); {free / 1e9:.3g} GB are free, enough for about "
+            f"{total * free / need:.0f} s: give a shorter duration or free some space")))
