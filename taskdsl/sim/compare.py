@@ -55,15 +55,13 @@ from taskdsl.spec import Spec
 from taskdsl.spec.types import STRATEGIES as KNOWN_STRATEGIES
 from taskdsl.sim.log import SimLog
 from taskdsl.sim.run import simulate
-from taskdsl.sim.summary import ENTER_ABS_TOL, ENTER_REL_TOL, excess, limit_rows
+from taskdsl.sim.summary import ENTER_ABS_TOL, ENTER_REL_TOL, excess, limit_rows, open_sides
 
 DEFAULT_OUT_ROOT = Path("build") / "compare"
 FIGURE = "compare.png"
 TABLE_MD = "compare.md"
 TABLE_JSON = "compare.json"
 
-#: Bounds at or beyond this magnitude are the generated code's "unbounded" (1e20 and up).
-_UNBOUNDED = 1e19
 #: Hard-limit kinds in table order: the log's :func:`limit_rows` name -> short column name.
 LIMIT_KINDS = {
     "position q_v": "position",
@@ -309,8 +307,7 @@ def task_error(value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.nd
     Returns:
         Shape (N,), in the task's units (0 inside the bounds).
     """
-    lower = np.where(np.abs(lower) >= _UNBOUNDED, np.nan, lower)
-    upper = np.where(np.abs(upper) >= _UNBOUNDED, np.nan, upper)
+    lower, upper = open_sides(lower), open_sides(upper)
     return np.sqrt(np.sum(excess(value, lower, upper) ** 2, axis=1))
 
 
@@ -322,8 +319,7 @@ def inside_fraction(value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> 
     """
     if len(value) == 0:
         return math.nan
-    lower = np.where(np.abs(lower) >= _UNBOUNDED, np.nan, lower)
-    upper = np.where(np.abs(upper) >= _UNBOUNDED, np.nan, upper)
+    lower, upper = open_sides(lower), open_sides(upper)
     bounds = np.concatenate([lower[np.isfinite(lower)], upper[np.isfinite(upper)], [0.0]])
     tol = ENTER_ABS_TOL + ENTER_REL_TOL * float(np.max(np.abs(bounds)))
     inside = np.all(excess(value, lower, upper) <= tol, axis=1)

@@ -6,6 +6,11 @@ dotted lines of the same colour. ``joints.png``: the normalized joint positions
 ``qdot_v`` against their dotted limits, and the static joint torques ``K (q_v - q)`` against
 theirs. ``wrench.png``: the measured contact force beside the controller's estimate.
 
+An open bound side (stored as +-1e30 by one-sided tasks, or inf) is not drawn, so each axis
+scales to the data and the finite bounds. A long log is drawn as the minimum and maximum
+of each of at most :data:`MAX_POINTS` / 2 buckets of rows (its peaks stay visible). Each
+PNG is written to a temporary name and renamed.
+
 Matplotlib is used through its object API on an Agg canvas, so no GUI back end is touched.
 """
 
@@ -13,9 +18,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import math
+
 import numpy as np
 
-from taskdsl.sim.log import WRENCH_ROWS, SimLog
+from taskdsl.sim.log import WRENCH_ROWS, SimLog, replaced_atomically
+from taskdsl.sim.summary import open_sides
+
+#: Points per curve at most; longer logs are drawn as a min/max envelope.
+MAX_POINTS = 20000
 
 _COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
 
@@ -30,18 +41,49 @@ def _figure(rows: int, height_per_row: float = 2.2):
     return fig, axes
 
 
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` for one curve, or for more than ``max_points`` rows its minimum and
+    maximum per bucket of rows (two points a bucket, at the bucket's start and middle)."""
+    rows = len(t)
+    if rows <= max_points:
+        return t, y
+    stride = math.ceil(rows / (max_points // 2))
+    buckets = math.ceil(rows / stride)
+    padded = np.full(buckets * stride, np.nan)
+    padded[:rows] = y
+    padded = padded.reshape(buckets, stride)
+    starts = np.arange(buckets) * stride
+    with np.errstate(invalid="ignore"):
+        lows, highs = np.fmin.reduce(padded, axis=1), np.fmax.reduce(padded, axis=1)
+    times = np.empty(2 * buckets)
+    times[0::2] = t[starts]
+    times[1::2] = t[np.minimum(starts + stride // 2, rows - 1)]
+    values = np.empty(2 * buckets)
+    values[0::2], values[1::2] = lows, highs
+    return times, values
+
+
 def _bounded(ax, t, value, lower, upper, labels, title, unit):
     for i in range(value.shape[1]):
         color = _COLORS[i % len(_COLORS)]
-        ax.plot(t, value[:, i], color=color, lw=1.2, label=labels[i] if labels else None)
+        ax.plot(*envelope(t, value[:, i]), color=color, lw=1.2, label=labels[i] if labels else None)
         for bound in (lower, upper):
-            if bound is not None and np.any(np.isfinite(bound[:, i])):
-                ax.plot(t, bound[:, i], color=color, lw=1.0, ls=":")
+            if bound is None:
+                continue
+            drawn = open_sides(bound[:, i])
+            if np.any(np.isfinite(drawn)):
+                ax.plot(*envelope(t, drawn), color=color, lw=1.0, ls=":")
     ax.set_title(title, fontsize=10, loc="left")
     ax.set_ylabel(unit)
     ax.grid(True, alpha=0.3)
     if labels and value.shape[1] > 1:
         ax.legend(fontsize=7, ncol=min(7, value.shape[1]), loc="upper right")
+
+
+def _save(fig, path: Path) -> Path:
+    with replaced_atomically(path, ".tmp.png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    return path
 
 
 def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
@@ -67,8 +109,7 @@ def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
             _bounded(ax, t, value, lower, upper, labels, f"task {name} (dotted: bounds)", "")
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(f"{log.meta.get('spec', '')}: tasks", fontsize=11)
-        written.append(out / "tasks.png")
-        fig.savefig(written[-1], dpi=110)
+        written.append(_save(fig, out / "tasks.png"))
 
     fig, axes = _figure(3)
     lo, hi = log.limit("position_lower"), log.limit("position_upper")
@@ -81,8 +122,7 @@ def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
     _bounded(axes[2], t, log["tau_impedance"], -tau, tau, joints, "static joint torques K (q_v - q) (dotted: limits)", "Nm")
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(f"{log.meta.get('spec', '')}: joints", fontsize=11)
-    written.append(out / "joints.png")
-    fig.savefig(written[-1], dpi=110)
+    written.append(_save(fig, out / "joints.png"))
 
     if log.meta.get("tool_frame"):
         fig, axes = _figure(2)
@@ -92,6 +132,5 @@ def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
             _bounded(ax, t, log[key][:, :3], None, None, list(WRENCH_ROWS[:3]), f"{title}, world axes", "N")
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(f"{log.meta.get('spec', '')}: contact force (frame {log.meta['tool_frame']})", fontsize=11)
-        written.append(out / "wrench.png")
-        fig.savefig(written[-1], dpi=110)
+        written.append(_save(fig, out / "wrench.png"))
     return written
