@@ -1,7 +1,9 @@
 """The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare.
 
-User errors (:class:`~taskdsl.errors.TaskdslError`) are printed as located messages and
-exit with status 2; nothing else is printed for them (no traceback).
+Errors taskdsl raises on purpose (:class:`~taskdsl.errors.TaskdslError`) are printed as
+located messages, without a traceback, and exit with their class's status
+(:data:`~taskdsl.errors.EXIT_CODES`, shown by ``--help``); Ctrl-C exits with 130; only an
+unexpected exception (a bug) prints its traceback, with status 70.
 """
 
 from __future__ import annotations
@@ -9,11 +11,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import traceback
 from collections.abc import Sequence
 
-from taskdsl.errors import SpecError, TaskdslError
+from taskdsl.errors import SpecError, TaskdslError, exit_code_help, exit_code_of
 
-EXIT_USER_ERROR = 2
+EXIT_USER_ERROR = SpecError.exit_code
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -57,7 +60,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="taskdsl", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="taskdsl", description=__doc__.splitlines()[0], epilog=exit_code_help(),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("validate", help="check a spec; print a one-line summary or every error")
@@ -105,12 +109,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SpecError as exc:
         for diagnostic in exc.diagnostics:
             print(diagnostic, file=sys.stderr)
-        return EXIT_USER_ERROR
+        return exc.exit_code
     except TaskdslError as exc:
         print(f"taskdsl: error: {exc}", file=sys.stderr)
-        return EXIT_USER_ERROR
-    except KeyboardInterrupt:
-        return 130
+        return exc.exit_code
+    except KeyboardInterrupt as exc:
+        print(f"taskdsl: {exc or 'interrupted'}", file=sys.stderr)
+        return exit_code_of(exc)
     except BrokenPipeError:  # e.g. `taskdsl schema | head`
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a file that cannot be read or written: the message names it
+        print(f"taskdsl: error: {exc}", file=sys.stderr)
+        return exit_code_of(exc)
+    except Exception as exc:  # noqa: BLE001  (a bug: the traceback is for its report)
+        traceback.print_exc()
+        print(f"taskdsl: internal error ({type(exc).__name__}); please report it with the traceback above", file=sys.stderr)
+        return exit_code_of(exc)

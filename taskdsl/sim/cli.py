@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from taskdsl.errors import SimulationError
+from taskdsl.errors import SimulationError, exit_code_help
 
 DEFAULT_OUT_ROOT = Path("build") / "sim"
 
@@ -30,6 +30,8 @@ def add_sim_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         "sim",
         help="simulate a spec on the MuJoCo arm under joint impedance; print a summary",
         description=__doc__.splitlines()[0],
+        epilog=exit_code_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("spec", help="the spec file (YAML)")
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the scene's duration)")
@@ -47,8 +49,10 @@ def run_sim_command(args: argparse.Namespace) -> int:
 
     Raises:
         SpecError: bad spec or scene (the CLI prints it located).
-        SimulationError: the run went unstable; the summary of the partial log is printed
-            first and the log is kept in the output folder.
+        SimulationError: the run cannot run as asked, or (``SimulationUnstable``) went
+            unstable; the summary of a partial log is printed first and the log is kept in
+            the output folder (marked partial).
+        Interrupted: Ctrl-C during the run: the same, for the rows simulated until then.
     """
     from taskdsl import pipeline
     from taskdsl.model import load_robot
@@ -70,7 +74,7 @@ def run_sim_command(args: argparse.Namespace) -> int:
             video=args.video,
             viewer=args.viewer,
         )
-    except SimulationError as exc:
+    except (SimulationError, KeyboardInterrupt) as exc:
         log = getattr(exc, "log", None)
         if log is not None and len(log):
             print(format_summary(log))
@@ -94,21 +98,10 @@ def _plot(log, out: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m taskdsl.sim.cli SPEC ...``) until the main CLI has ``sim``."""
-    from taskdsl.errors import SpecError, TaskdslError
+    """``python -m taskdsl.sim.cli SPEC ...``: the same as ``taskdsl sim SPEC ...``."""
+    from taskdsl.cli import main as taskdsl_main
 
-    parser = argparse.ArgumentParser(prog="taskdsl")
-    add_sim_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["sim", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return args.func(args)
-    except SpecError as exc:
-        for diagnostic in exc.diagnostics:
-            print(diagnostic, file=sys.stderr)
-        return 2
-    except TaskdslError as exc:
-        print(f"taskdsl: error: {exc}", file=sys.stderr)
-        return 2
+    return taskdsl_main(["sim", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

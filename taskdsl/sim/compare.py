@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 
 from taskdsl import pipeline
-from taskdsl.errors import SimulationError, SpecError, TaskdslError
+from taskdsl.errors import Location, SimulationError, SpecError
 from taskdsl.levels import STRATEGIES
 from taskdsl.model import load_robot
 from taskdsl.spec import Spec
@@ -268,17 +268,17 @@ def parse_strategies(text: str | None) -> list[str] | None:
     """The ``--strategies`` argument as a list of names (``None``: every registered one).
 
     Raises:
-        TaskdslError: an empty list or a name that no strategy has; the message lists the
+        SpecError: an empty list or a name that no strategy has (usage, exit 2); the message lists the
             known strategies.
     """
     if text is None:
         return None
     names = [part.strip() for part in text.split(",") if part.strip()]
     if not names:
-        raise TaskdslError(f"--strategies: no strategy named; give a comma-separated list of: {', '.join(_known())}")
+        raise SpecError(f"no strategy named; give a comma-separated list of: {', '.join(_known())}", Location("--strategies"))
     unknown = [n for n in names if n not in _known()]
     if unknown:
-        raise TaskdslError(f"--strategies: unknown strategy '{unknown[0]}'; available: {', '.join(_known())}")
+        raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
     return list(dict.fromkeys(names))
 
 
@@ -453,15 +453,15 @@ def compare(
 
     Raises:
         SpecError: the spec itself is invalid (located).
-        TaskdslError: an unknown strategy name; a non-positive duration.
+        SpecError: an unknown strategy name; a non-positive duration (usage errors).
     """
     spec = pipeline.load(source)
     names = list(STRATEGIES) if strategies is None else list(strategies)
     unknown = [n for n in names if n not in _known()]
     if unknown:
-        raise TaskdslError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}")
+        raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
     if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise TaskdslError(f"--duration must be a positive number of seconds; got {duration!r}")
+        raise SpecError(f"the duration must be a positive number of seconds; got {duration!r}", Location("--duration"))
     total = float(duration) if duration is not None else float(spec.scene.duration) if spec.scene is not None else math.nan
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_ROOT / spec.name
     report = _stderr if progress else _quiet

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from taskdsl.codegen.build import compiler, run_compiler
-from taskdsl.errors import SimulationError, ToolchainError
+from taskdsl.errors import SimulationUnstable, ToolchainError
 from taskdsl.resources import build_once, cache_dir, sim_dir
 from taskdsl.runtime import Controller
 
@@ -232,7 +232,7 @@ class ImpedanceLoop:
         """Control steps ``k0 .. k1 - 1``.
 
         Raises:
-            SimulationError: the controller returned a non-finite qdot_v, or the
+            SimulationUnstable: the controller returned a non-finite qdot_v, or the
                 simulation went unstable (MuJoCo's warnings, a non-finite state, a joint
                 speed above :data:`MAX_JOINT_SPEED`).
             Exception: whatever a Python controller's ``step`` raised.
@@ -247,17 +247,17 @@ class ImpedanceLoop:
             error, self._error, s.abort = self._error, None, 0
             raise error
         if failure == _NOT_FINITE:
-            raise SimulationError(
+            raise SimulationUnstable(
                 f"the controller returned a non-finite qdot_v at t = {(self.rows - 1) * self.period:.3f} s "
                 f"(status {int(s.failure_detail)})"
             )
         t = self.commanded * self.arm.period_exact
         if failure == _WARNING:
             name = mujoco.mjtWarning(int(s.failure_detail)).name
-            raise SimulationError(f"the simulation went unstable at t = {t:.3f} s: MuJoCo reported {name} (and reset the state)")
+            raise SimulationUnstable(f"the simulation went unstable at t = {t:.3f} s: MuJoCo reported {name} (and reset the state)")
         if failure == _STATE_NOT_FINITE:
-            raise SimulationError(f"the simulation went unstable at t = {t:.3f} s: the state is not finite")
-        raise SimulationError(
+            raise SimulationUnstable(f"the simulation went unstable at t = {t:.3f} s: the state is not finite")
+        raise SimulationUnstable(
             f"the simulation went unstable at t = {t:.3f} s: the joint speed |qdot| reached "
             f"{s.failure_detail:.1f} rad/s (> {MAX_JOINT_SPEED:g} rad/s; the arm's joints are rated below 4 rad/s)"
         )

@@ -80,23 +80,12 @@ def _bounded(ax, t, value, lower, upper, labels, title, unit):
         ax.legend(fontsize=7, ncol=min(7, value.shape[1]), loc="upper right")
 
 
-def _save(fig, path: Path) -> Path:
-    with replaced_atomically(path, ".tmp.png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    return path
-
-
-def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
-    """Write ``tasks.png``, ``joints.png`` and ``wrench.png`` into ``out_dir``.
-
-    Returns:
-        The paths written.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+def figures(log: SimLog) -> dict[str, object]:
+    """The figures of ``log`` by file name: ``tasks.png`` (when it has tasks),
+    ``joints.png`` and ``wrench.png`` (when it has a tool frame); matplotlib ``Figure``s."""
     t = log.t
     joints = list(log.meta["joint_names"])
-    written = []
+    out: dict[str, object] = {}
 
     names = log.task_names
     if names:
@@ -109,7 +98,7 @@ def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
             _bounded(ax, t, value, lower, upper, labels, f"task {name} (dotted: bounds)", "")
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(f"{log.meta.get('spec', '')}: tasks", fontsize=11)
-        written.append(_save(fig, out / "tasks.png"))
+        out["tasks.png"] = fig
 
     fig, axes = _figure(3)
     lo, hi = log.limit("position_lower"), log.limit("position_upper")
@@ -122,7 +111,7 @@ def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
     _bounded(axes[2], t, log["tau_impedance"], -tau, tau, joints, "static joint torques K (q_v - q) (dotted: limits)", "Nm")
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(f"{log.meta.get('spec', '')}: joints", fontsize=11)
-    written.append(_save(fig, out / "joints.png"))
+    out["joints.png"] = fig
 
     if log.meta.get("tool_frame"):
         fig, axes = _figure(2)
@@ -132,5 +121,21 @@ def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
             _bounded(ax, t, log[key][:, :3], None, None, list(WRENCH_ROWS[:3]), f"{title}, world axes", "N")
         axes[-1].set_xlabel("t [s]")
         fig.suptitle(f"{log.meta.get('spec', '')}: contact force (frame {log.meta['tool_frame']})", fontsize=11)
-        written.append(_save(fig, out / "wrench.png"))
+        out["wrench.png"] = fig
+    return out
+
+
+def plot_log(log: SimLog, out_dir: str | Path) -> list[Path]:
+    """Write ``tasks.png``, ``joints.png`` and ``wrench.png`` into ``out_dir`` (see :func:`figures`).
+
+    Returns:
+        The paths written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, fig in figures(log).items():
+        with replaced_atomically(out / name, ".tmp.png") as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        written.append(out / name)
     return written

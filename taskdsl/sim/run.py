@@ -359,10 +359,10 @@ def simulate(
     Raises:
         SpecError: bad scene input (located), or a duration whose log does not fit (on the
             disk of ``out_dir``, or in memory without one), located at the duration.
-        SimulationError: the simulation went unstable, the controller returned a
-            non-finite velocity, or video/viewer cannot run; the log written so far is
-            saved to ``out_dir`` first (marked partial) and attached to the exception as
-            ``exc.log``.
+        SimulationUnstable: the simulation went unstable or the controller returned a
+            non-finite velocity; the log written so far is saved to ``out_dir`` first
+            (marked partial) and attached to the exception as ``exc.log``.
+        SimulationError: video/viewer cannot run, or the controller does not fit the robot.
         Interrupted: Ctrl-C (a ``KeyboardInterrupt``); the log so far is saved the same way,
             marked ``interrupted``, and attached as ``exc.log``.
     """
@@ -500,7 +500,7 @@ def simulate(
     if error is not None:
         where = f"; the log up to then is in {out}" if out is not None else ""
         if isinstance(error, SimulationError):
-            failure: BaseException = SimulationError(f"{error}{where}")
+            failure: BaseException = type(error)(f"{error}{where}")
         elif isinstance(error, KeyboardInterrupt):
             failure = Interrupted(f"{meta['error']}{where}")
         else:

@@ -87,8 +87,8 @@ def _blocks(rows: int):
 def entered_at(t: np.ndarray, value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float | None:
     """First time after which all rows of ``value`` stay in ``[lower, upper]`` up to the
     tolerance, measured against the finite sides only (open sides: see :func:`open_sides`)."""
-    rows = len(t)
-    if rows == 0:
+    rows = len(value)
+    if rows == 0 or len(t) == 0:
         return None
     scale = 0.0
     for block in _blocks(rows):
@@ -105,7 +105,7 @@ def entered_at(t: np.ndarray, value: np.ndarray, lower: np.ndarray, upper: np.nd
             last_outside = block.start + int(idx[-1])
     if last_outside == rows - 1:
         return None
-    return float(t[0]) if last_outside < 0 else float(t[last_outside + 1])
+    return float(t[0]) if last_outside < 0 else float(t[min(last_outside + 1, len(t) - 1)])
 
 
 def task_rows(log: SimLog) -> list[TaskRow]:

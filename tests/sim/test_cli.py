@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from taskdsl.errors import SimulationError
 from taskdsl.sim.cli import add_sim_parser, main
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"
@@ -55,7 +56,7 @@ def test_viewer_without_display_is_a_clear_error(tmp_path, capsys, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     status = main([str(SPECS / "table3_cup_holding.yaml"), "--duration", "0.1", "--out", str(tmp_path), "--viewer", "--no-progress"])
-    assert status == 2
+    assert status == SimulationError.exit_code  # cannot run as asked (not a spec error)
     assert "--viewer needs a display" in capsys.readouterr().err
 
 
