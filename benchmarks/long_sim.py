@@ -36,6 +36,14 @@ Checks, written to ``benchmarks/results/long_sim.json`` with the measured values
   (tests/codegen/test_no_allocation.py).
 
 ``tests/sim/test_long_run.py`` runs the same checks for 20 s in CI.
+
+``--memory`` instead measures what a long run costs in memory when its log streams to disk
+(``simulate(..., out_dir=...)``, as ``taskdsl sim`` runs it): the Table II spec simulated for
+:data:`SHORT_RUN` s and for :data:`LONG_RUN` s (one hour), each in a fresh process, reporting
+the peak resident set size after the run and after the summary table (which reads the
+memory-mapped log: its pages count as resident while they are mapped, but they are the
+file's, not the heap's), the resident set sampled during the run, and the log's size on
+disk. The result goes under ``memory_one_hour`` in the result file; the logs are deleted.
 """
 
 from __future__ import annotations
@@ -49,7 +57,12 @@ import argparse  # noqa: E402
 import dataclasses  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
+import resource  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
+import threading  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -78,6 +91,8 @@ RELEASE_FORCE_MIN = -1000.0  # N: the force window while released (no contact re
 RSS_BYTES_PER_STEP_LIMIT = 128
 PYTHON_HEAP_GROWTH_LIMIT_KB = 256  # tracemalloc: objects and arrays allocated after the first 10 %
 SAMPLE_EVERY = 1.0  # s of simulated time between RSS samples
+SHORT_RUN = 10.0  # s: the reference run of --memory
+LONG_RUN = 3600.0  # s: the long run of --memory
 
 
 def rss_kb() -> int:
@@ -277,12 +292,101 @@ def cup_holding_pushes(duration: float, seed: int = 7, build: Path = BUILD, out_
     return figures
 
 
+def peak_rss_kb() -> int:
+    """The largest resident set size of this process so far, kB."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+def _memory_child(duration: float, out_dir: Path) -> dict:
+    """One streamed run in this (fresh) process: its peak RSS after the run and after the summary."""
+    from taskdsl.sim.summary import format_summary
+
+    spec = pipeline.load(SPECS / "table2_point_to_point.yaml")
+    controller = pipeline.compile(spec, BUILD / "memory")
+    robot, _ = pipeline.bind(spec)
+    samples: list[tuple[float, int]] = []
+    done = threading.Event()
+
+    def sample() -> None:  # the C loop releases the GIL: a thread can watch the process
+        start = time.perf_counter()
+        while not done.wait(1.0):
+            samples.append((round(time.perf_counter() - start, 1), rss_kb()))
+
+    before = rss_kb()
+    watcher = threading.Thread(target=sample, daemon=True)
+    watcher.start()
+    start = time.perf_counter()
+    result = simulate(spec, controller, robot, duration=duration, out_dir=out_dir, progress=False)
+    wall = time.perf_counter() - start
+    done.set()
+    watcher.join()
+    after_run = peak_rss_kb()
+    summary_start = time.perf_counter()
+    format_summary(result.log)
+    return {
+        "duration_s": duration,
+        "rows": len(result.log),
+        "completed": result.completed,
+        "wall_time_s": round(wall, 1),
+        "summary_time_s": round(time.perf_counter() - summary_start, 1),
+        "rss_before_run_kb": before,
+        "peak_rss_after_run_kb": after_run,
+        "peak_rss_after_summary_kb": peak_rss_kb(),
+        "rss_samples_during_run_kb": samples[:: max(1, len(samples) // 20)],
+        "log_npz_bytes": (out_dir / "log.npz").stat().st_size,
+        "log_csv_bytes": (out_dir / "log.csv").stat().st_size,
+    }
+
+
+def memory_one_hour() -> dict:
+    """Peak memory of a :data:`LONG_RUN` s run against a :data:`SHORT_RUN` s one, logs streamed."""
+    runs = {}
+    for name, duration in (("short", SHORT_RUN), ("long", LONG_RUN)):
+        out = Path(tempfile.mkdtemp(prefix="long_sim_memory.", dir=BUILD.parent if BUILD.parent.exists() else None))
+        try:
+            child = subprocess.run([sys.executable, __file__, "--memory-child", str(duration), str(out)],
+                                   capture_output=True, text=True, check=True)
+            runs[name] = json.loads(child.stdout.splitlines()[-1])
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+    short, long_ = runs["short"], runs["long"]
+    return {
+        "short": short,
+        "long": long_,
+        "peak_rss_ratio_after_run": round(long_["peak_rss_after_run_kb"] / short["peak_rss_after_run_kb"], 3),
+        "peak_rss_growth_after_run_mb": round((long_["peak_rss_after_run_kb"] - short["peak_rss_after_run_kb"]) / 1024, 1),
+        "peak_rss_growth_after_summary_mb": round((long_["peak_rss_after_summary_kb"] - short["peak_rss_after_summary_kb"]) / 1024, 1),
+        "note": "peak RSS (ru_maxrss) of a fresh process per run; the summary reads the log memory-mapped, "
+                "so its pages (the file's, reclaimable) count in the RSS after the summary",
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
+    if argv is None and sys.argv[1:2] == ["--memory-child"]:
+        duration, out = float(sys.argv[2]), Path(sys.argv[3])
+        print(json.dumps(_memory_child(duration, out)))
+        return 0
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=120.0, help="simulated seconds per scene (default 120)")
     parser.add_argument("--seed", type=int, default=7, help="seed of the random pushes (default 7)")
     parser.add_argument("--out", type=Path, default=RESULT, help=f"result file (default {RESULT.relative_to(ROOT)})")
+    parser.add_argument("--memory", action="store_true",
+                        help=f"only the memory of a {LONG_RUN:g} s run against a {SHORT_RUN:g} s one (kept in the result file)")
     args = parser.parse_args(argv)
+    if args.memory:
+        results = json.loads(args.out.read_text()) if args.out.exists() else {"generated": "DO NOT EDIT: written by benchmarks/long_sim.py"}
+        figures = memory_one_hour()
+        figures["date_utc"] = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())
+        results["memory_one_hour"] = figures
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(results, indent=2) + "\n")
+        for name in ("short", "long"):
+            r = figures[name]
+            print(f"{r['duration_s']:g} s run: {r['wall_time_s']:g} s wall, peak RSS {r['peak_rss_after_run_kb'] / 1024:.0f} MB "
+                  f"after the run, {r['peak_rss_after_summary_kb'] / 1024:.0f} MB after the summary; "
+                  f"log.npz {r['log_npz_bytes'] / 1e9:.3g} GB, log.csv {r['log_csv_bytes'] / 1e9:.3g} GB")
+        print(f"wrote {args.out}")
+        return 0
     results = {
         "generated": "DO NOT EDIT: written by benchmarks/long_sim.py",
         "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),

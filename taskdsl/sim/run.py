@@ -424,8 +424,11 @@ def simulate(
         # and the static estimate follow from the logged q when the window is full.
         loop = ImpedanceLoop(arm, controller, window.capacity, q0, record=window.record_controller, raw=window.raw)
 
+        writing = [0.0]  # s spent in flush(): not the loop's time
+
         def flush() -> None:
             """Complete the window's rows, hand them to the log's sinks."""
+            began = time.perf_counter()
             origin = window.origin
             rows, commanded = loop.rows - origin, loop.commanded - origin
             a = window.arrays
@@ -449,6 +452,7 @@ def simulate(
             chunk_rows = window.chunk(rows)
             for sink in sinks:
                 sink.append(chunk_rows, meta)
+            writing[0] += time.perf_counter() - began
 
         # Chunks end where a disturbance starts or stops, where the window is full, and every
         # 0.05 simulated s for the progress bar (every step when frames are rendered).
@@ -477,7 +481,7 @@ def simulate(
         except BaseException as exc:  # noqa: BLE001  (Ctrl-C and a stand-in's errors too: the log is kept, then it is raised again)
             error = exc
         finally:
-            wall = time.perf_counter() - start
+            wall = time.perf_counter() - start - writing[0]
             bar.close()
             if recorder is not None:
                 recorder.close()
