@@ -16,8 +16,6 @@ from collections.abc import Sequence
 
 from taskdsl.errors import SpecError, TaskdslError, exit_code_help, exit_code_of
 
-EXIT_USER_ERROR = SpecError.exit_code
-
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from taskdsl import pipeline

@@ -49,6 +49,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import mmap
 import os
 import shutil
 import struct
@@ -107,6 +108,8 @@ class SimLog:
 
     arrays: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
+    #: The file mapping the arrays live in, for a log loaded with ``mmap=True``.
+    mapping: mmap.mmap | None = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return int(self.arrays["t"].shape[0])
@@ -147,9 +150,16 @@ class SimLog:
         """One of the effective joint limits of ``meta['limits']`` as an array."""
         return np.asarray(self.meta["limits"][name], dtype=float)
 
+    def release_pages(self) -> None:
+        """Drop the pages of a memory-mapped log read so far from this process's resident
+        memory (they stay in the file, and in the page cache); nothing for a log in memory.
+        A pass over a long log calls this between blocks of rows to stay flat."""
+        if self.mapping is not None and hasattr(mmap, "MADV_DONTNEED"):
+            self.mapping.madvise(mmap.MADV_DONTNEED)
+
     def truncated(self, rows: int) -> SimLog:
         """The first ``rows`` rows (what an interrupted run got to)."""
-        return SimLog({k: v[:rows] for k, v in self.arrays.items()}, dict(self.meta))
+        return SimLog({k: v[:rows] for k, v in self.arrays.items()}, dict(self.meta), self.mapping)
 
     # --- files ----------------------------------------------------------------------------
 
@@ -181,18 +191,21 @@ class SimLog:
         if mmap:
             mapped = _mapped_npz(p)
             if mapped is not None:
-                meta = json.loads(str(mapped.pop("__meta__")))
-                return cls(mapped, meta)
+                arrays, mapping = mapped
+                meta = json.loads(str(arrays.pop("__meta__")))
+                return cls(arrays, meta, mapping)
         with np.load(p, allow_pickle=False) as data:
             meta = json.loads(str(data["__meta__"]))
             arrays = {k: data[k] for k in data.files if k != "__meta__"}
         return cls(arrays, meta)
 
 
-def _mapped_npz(path: Path) -> dict[str, np.ndarray] | None:
-    """The members of an uncompressed npz, memory-mapped; ``None`` if any is compressed."""
+def _mapped_npz(path: Path) -> tuple[dict[str, np.ndarray], mmap.mmap] | None:
+    """The members of an uncompressed npz as read-only arrays in one mapping of the file,
+    and the mapping; ``None`` if a member is compressed."""
     out: dict[str, np.ndarray] = {}
     with zipfile.ZipFile(path) as archive, open(path, "rb") as f:
+        mapping = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
         for info in archive.infolist():
             if info.compress_type != zipfile.ZIP_STORED or not info.filename.endswith(".npy"):
                 return None
@@ -207,12 +220,9 @@ def _mapped_npz(path: Path) -> dict[str, np.ndarray] | None:
             key = info.filename[: -len(".npy")]
             if dtype.hasobject:
                 return None
-            if key == "__meta__" or math.prod(shape) == 0:
-                out[key] = np.fromfile(f, dtype=dtype, count=math.prod(shape)).reshape(shape, order="F" if fortran else "C")
-            else:
-                out[key] = np.asarray(np.memmap(path, dtype=dtype, mode="r", offset=f.tell(), shape=shape,
-                                                order="F" if fortran else "C"))
-    return out
+            flat = np.frombuffer(mapping, dtype=dtype, count=math.prod(shape), offset=f.tell())
+            out[key] = flat.reshape(shape, order="F" if fortran else "C")
+    return out, mapping
 
 
 def csv_columns(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> tuple[list[str], list[np.ndarray]]:

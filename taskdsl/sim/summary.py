@@ -79,26 +79,30 @@ def open_sides(bound: np.ndarray) -> np.ndarray:
     return np.where(np.abs(bound) >= UNBOUNDED, np.nan, bound)
 
 
-def _blocks(rows: int):
+def _blocks(rows: int, release=None):
+    """Slices of :data:`BLOCK_ROWS` rows; ``release()`` after each (see ``SimLog.release_pages``)."""
     for start in range(0, rows, BLOCK_ROWS):
         yield slice(start, min(start + BLOCK_ROWS, rows))
+        if release is not None:
+            release()
 
 
-def entered_at(t: np.ndarray, value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float | None:
+def entered_at(t: np.ndarray, value: np.ndarray, lower: np.ndarray, upper: np.ndarray, release=None) -> float | None:
     """First time after which all rows of ``value`` stay in ``[lower, upper]`` up to the
-    tolerance, measured against the finite sides only (open sides: see :func:`open_sides`)."""
+    tolerance, measured against the finite sides only (open sides: see :func:`open_sides`).
+    ``release()`` is called between blocks of rows."""
     rows = len(value)
     if rows == 0 or len(t) == 0:
         return None
     scale = 0.0
-    for block in _blocks(rows):
+    for block in _blocks(rows, release):
         for bound in (open_sides(lower[block]), open_sides(upper[block])):
             finite = np.abs(bound[np.isfinite(bound)])
             if finite.size:
                 scale = max(scale, float(finite.max()))
     tol = ENTER_ABS_TOL + ENTER_REL_TOL * scale
     last_outside = -1
-    for block in _blocks(rows):
+    for block in _blocks(rows, release):
         outside = np.any(excess(value[block], open_sides(lower[block]), open_sides(upper[block])) > tol, axis=1)
         idx = np.flatnonzero(outside)
         if idx.size:
@@ -114,7 +118,7 @@ def task_rows(log: SimLog) -> list[TaskRow]:
         value, lower, upper = log.task(name)
         if len(log) == 0:
             continue
-        rows.append(TaskRow(name, value[-1], lower[-1], upper[-1], entered_at(log.t, value, lower, upper)))
+        rows.append(TaskRow(name, value[-1], lower[-1], upper[-1], entered_at(log.t, value, lower, upper, log.release_pages)))
     return rows
 
 
@@ -146,7 +150,7 @@ def limit_rows(log: SimLog) -> list[LimitRow]:
         # Rounding of the limits' own arithmetic (1e-15 of their size) is no violation.
         scale = np.nan_to_num(np.maximum(np.abs(bound_lo), np.abs(bound_hi)), nan=0.0)
         used, worst, worst_joint = 0.0, 0.0, "-"
-        for block in _blocks(rows):
+        for block in _blocks(rows, log.release_pages):
             value = values(block)
             ex = excess(value, np.broadcast_to(bound_lo, value.shape), np.broadcast_to(bound_hi, value.shape))
             ex[ex <= 1e-9 * (1.0 + scale)] = 0.0

@@ -8,7 +8,6 @@ a duration whose log cannot be kept is refused, located, before anything is writ
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -26,6 +25,7 @@ from taskdsl.sim.log import LOG_CSV, LOG_NPZ, WINDOW_STEPS, SimLog
 from taskdsl.sim.run import simulate
 
 from tests.sim.conftest import SPEC_HEAD, HoldController, scene_spec
+from tests.sim.test_loop import PythonSide
 
 ROOT = Path(__file__).resolve().parents[2]
 TABLE2 = ROOT / "specs" / "table2_point_to_point.yaml"
@@ -119,10 +119,13 @@ def test_streamed_log_equals_the_log_kept_in_memory(tmp_path):
     duration = 2.5 * WINDOW_STEPS / 500  # three windows, the last one part full
     streamed = simulate(spec, controller, robot, duration=duration, out_dir=tmp_path / "out", progress=False).log
     in_memory = simulate(spec, controller, robot, duration=duration, progress=False).log
-    assert len(streamed) == len(in_memory) == round(duration * 500)
-    assert list(streamed.arrays) == list(in_memory.arrays)
+    # The controller called back through Python: its answers are recorded by step number.
+    called_back = simulate(spec, PythonSide(controller), robot, duration=duration, out_dir=tmp_path / "back", progress=False).log
+    assert len(streamed) == len(in_memory) == len(called_back) == round(duration * 500)
+    assert list(streamed.arrays) == list(in_memory.arrays) == list(called_back.arrays)
     for key, value in in_memory.arrays.items():
-        assert streamed[key].dtype == value.dtype and np.array_equal(streamed[key], value, equal_nan=True), key
+        for other in (streamed, called_back):
+            assert other[key].dtype == value.dtype and np.array_equal(other[key], value, equal_nan=True), key
     assert not streamed["q"].flags.writeable  # memory-mapped from log.npz, not read into memory
     assert _temporaries(tmp_path / "out") == []
 
