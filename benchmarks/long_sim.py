@@ -41,9 +41,8 @@ Checks, written to ``benchmarks/results/long_sim.json`` with the measured values
 (``simulate(..., out_dir=...)``, as ``taskdsl sim`` runs it): the Table II spec simulated for
 :data:`SHORT_RUN` s and for :data:`LONG_RUN` s (one hour), each in a fresh process, reporting
 the peak resident set size after the run and after the summary table (which reads the
-memory-mapped log: its pages count as resident while they are mapped, but they are the
-file's, not the heap's), the resident set sampled during the run, and the log's size on
-disk. The result goes under ``memory_one_hour`` in the result file; the logs are deleted.
+memory-mapped log a block of rows at a time, dropping the pages it has read), the resident
+set sampled during the run, and the log's size on disk. The result goes under ``memory_one_hour`` in the result file; the logs are deleted.
 """
 
 from __future__ import annotations
@@ -356,8 +355,8 @@ def memory_one_hour() -> dict:
         "peak_rss_ratio_after_run": round(long_["peak_rss_after_run_kb"] / short["peak_rss_after_run_kb"], 3),
         "peak_rss_growth_after_run_mb": round((long_["peak_rss_after_run_kb"] - short["peak_rss_after_run_kb"]) / 1024, 1),
         "peak_rss_growth_after_summary_mb": round((long_["peak_rss_after_summary_kb"] - short["peak_rss_after_summary_kb"]) / 1024, 1),
-        "note": "peak RSS (ru_maxrss) of a fresh process per run; the summary reads the log memory-mapped, "
-                "so its pages (the file's, reclaimable) count in the RSS after the summary",
+        "note": "peak RSS (ru_maxrss) of a fresh process per run; the summary reads the log memory-mapped "
+                "and drops the pages it has read between blocks of rows",
     }
 
 
