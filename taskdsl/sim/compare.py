@@ -48,22 +48,20 @@ from typing import Any
 import numpy as np
 
 from taskdsl import pipeline
-from taskdsl.errors import SimulationError, SpecError, TaskdslError
+from taskdsl.errors import Location, SimulationError, SpecError
 from taskdsl.levels import STRATEGIES
 from taskdsl.model import load_robot
 from taskdsl.spec import Spec
 from taskdsl.spec.types import STRATEGIES as KNOWN_STRATEGIES
 from taskdsl.sim.log import SimLog
 from taskdsl.sim.run import simulate
-from taskdsl.sim.summary import ENTER_ABS_TOL, ENTER_REL_TOL, excess, limit_rows
+from taskdsl.sim.summary import ENTER_ABS_TOL, ENTER_REL_TOL, excess, limit_rows, open_sides
 
 DEFAULT_OUT_ROOT = Path("build") / "compare"
 FIGURE = "compare.png"
 TABLE_MD = "compare.md"
 TABLE_JSON = "compare.json"
 
-#: Bounds at or beyond this magnitude are the generated code's "unbounded" (1e20 and up).
-_UNBOUNDED = 1e19
 #: Hard-limit kinds in table order: the log's :func:`limit_rows` name -> short column name.
 LIMIT_KINDS = {
     "position q_v": "position",
@@ -270,17 +268,17 @@ def parse_strategies(text: str | None) -> list[str] | None:
     """The ``--strategies`` argument as a list of names (``None``: every registered one).
 
     Raises:
-        TaskdslError: an empty list or a name that no strategy has; the message lists the
+        SpecError: an empty list or a name that no strategy has (usage, exit 2); the message lists the
             known strategies.
     """
     if text is None:
         return None
     names = [part.strip() for part in text.split(",") if part.strip()]
     if not names:
-        raise TaskdslError(f"--strategies: no strategy named; give a comma-separated list of: {', '.join(_known())}")
+        raise SpecError(f"no strategy named; give a comma-separated list of: {', '.join(_known())}", Location("--strategies"))
     unknown = [n for n in names if n not in _known()]
     if unknown:
-        raise TaskdslError(f"--strategies: unknown strategy '{unknown[0]}'; available: {', '.join(_known())}")
+        raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
     return list(dict.fromkeys(names))
 
 
@@ -309,8 +307,7 @@ def task_error(value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.nd
     Returns:
         Shape (N,), in the task's units (0 inside the bounds).
     """
-    lower = np.where(np.abs(lower) >= _UNBOUNDED, np.nan, lower)
-    upper = np.where(np.abs(upper) >= _UNBOUNDED, np.nan, upper)
+    lower, upper = open_sides(lower), open_sides(upper)
     return np.sqrt(np.sum(excess(value, lower, upper) ** 2, axis=1))
 
 
@@ -322,8 +319,7 @@ def inside_fraction(value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> 
     """
     if len(value) == 0:
         return math.nan
-    lower = np.where(np.abs(lower) >= _UNBOUNDED, np.nan, lower)
-    upper = np.where(np.abs(upper) >= _UNBOUNDED, np.nan, upper)
+    lower, upper = open_sides(lower), open_sides(upper)
     bounds = np.concatenate([lower[np.isfinite(lower)], upper[np.isfinite(upper)], [0.0]])
     tol = ENTER_ABS_TOL + ENTER_REL_TOL * float(np.max(np.abs(bounds)))
     inside = np.all(excess(value, lower, upper) <= tol, axis=1)
@@ -457,15 +453,15 @@ def compare(
 
     Raises:
         SpecError: the spec itself is invalid (located).
-        TaskdslError: an unknown strategy name; a non-positive duration.
+        SpecError: an unknown strategy name; a non-positive duration (usage errors).
     """
     spec = pipeline.load(source)
     names = list(STRATEGIES) if strategies is None else list(strategies)
     unknown = [n for n in names if n not in _known()]
     if unknown:
-        raise TaskdslError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}")
+        raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
     if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise TaskdslError(f"--duration must be a positive number of seconds; got {duration!r}")
+        raise SpecError(f"the duration must be a positive number of seconds; got {duration!r}", Location("--duration"))
     total = float(duration) if duration is not None else float(spec.scene.duration) if spec.scene is not None else math.nan
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_ROOT / spec.name
     report = _stderr if progress else _quiet
