@@ -121,12 +121,13 @@ def test_a_simulation_that_cannot_run_here_is_6(tmp_path):
     assert "--viewer needs a display" in result.stderr
 
 
-def test_a_file_that_cannot_be_written_is_1(tmp_path):
-    blocker = tmp_path / "a-file"
-    blocker.write_text("not a folder\n")
-    result = run_cli(["compile", str(TABLE3), "-o", str(blocker / "out")])
+def test_a_file_that_cannot_be_written_is_1():
+    # stdout on a full device: the schema cannot be written (an OSError, not a spec error).
+    with open("/dev/full", "w") as full:
+        result = subprocess.run([sys.executable, "-m", "taskdsl", "schema"], stdout=full, stderr=subprocess.PIPE,
+                                text=True, cwd=ROOT, timeout=TIMEOUT)
     assert result.returncode == TaskdslError.exit_code == 1, result.stderr
-    assert str(blocker) in result.stderr and "Traceback" not in result.stderr
+    assert "No space left on device" in result.stderr and "Traceback" not in result.stderr
 
 
 def test_an_unexpected_exception_is_an_internal_error_70():

@@ -21,6 +21,7 @@ import pytest
 from taskdsl import pipeline
 from taskdsl.errors import Interrupted, SpecError
 from taskdsl.model import load_robot
+from taskdsl.outdir import claim_folder
 from taskdsl.sim.log import LOG_CSV, LOG_NPZ, WINDOW_STEPS, SimLog
 from taskdsl.sim.run import simulate
 
@@ -80,7 +81,8 @@ def test_kill_9_while_a_log_is_written_leaves_the_previous_log(tmp_path):
 
 def test_ctrl_c_writes_the_partial_log_marked(tmp_path):
     out = tmp_path / "run"
-    _synthetic_log(1000, 1.0).save(out)  # a previous run's log in the same folder
+    claim_folder(out, "sim")  # a previous taskdsl run's folder (sim --out writes only into its own)
+    _synthetic_log(1000, 1.0).save(out)  # ... and its log
     proc = subprocess.Popen(
         [sys.executable, "-m", "taskdsl", "sim", str(TABLE2), "--duration", "600", "--out", str(out), "--no-progress"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
