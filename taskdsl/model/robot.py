@@ -201,6 +201,13 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
         )
     if model.nq == 0:
         raise SpecError(f"robot file '{path}' has no movable joint", loc)
+    unprintable = unprintable_names(model)
+    if unprintable:
+        raise SpecError(
+            f"robot file '{path}': {', '.join(unprintable)} not printable ASCII; "
+            "joint, link and frame names may use the characters from space to '~' only",
+            loc,
+        )
 
     arm = np.asarray(armature, dtype=float)
     if arm.ndim == 0:
@@ -230,6 +237,15 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
         armature=_read_only(arm),
         digest=digest,
     )
+
+
+def unprintable_names(model: pin.Model) -> list[str]:
+    """``joint 'a\\n'``, ``frame '\\xe9'``, ... for each joint or frame name with a character
+    outside printable ASCII (shown escaped, so the message is one plain line)."""
+    kinds: dict[str, str] = {}
+    for kind, name in [("joint", name) for name in model.names[1:]] + [("frame", frame.name) for frame in model.frames]:
+        kinds.setdefault(name, kind)  # a joint's frame has the joint's name: report it once
+    return [f"{kind} {ascii(name)}" for name, kind in kinds.items() if not (name.isascii() and name.isprintable())]
 
 
 def _read_only(v: np.ndarray) -> np.ndarray:
