@@ -15,11 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from taskdsl.codegen import build_library, c_prefix, emit_sources, spec_digest
-from taskdsl.errors import TaskdslError
+from taskdsl.errors import SpecError, TaskdslError
 from taskdsl.levels import Hierarchy, lower_hierarchy
 from taskdsl.model import Robot, SymbolicKinematics, load_robot, symbolic_kinematics
+from taskdsl.model.scene_check import scene_robot_diagnostics
 from taskdsl.runtime import Controller
-from taskdsl.spec import Spec, load_spec
+from taskdsl.spec import Spec, check_spec, load_spec
 from taskdsl.spec.types import SOLVERS
 
 Progress = Callable[[str], None]
@@ -35,14 +36,28 @@ def _quiet(message: str) -> None:
 
 # -- the passes ----------------------------------------------------------------------
 def load(source: str | os.PathLike | Spec) -> Spec:
-    """Pass 1: read and check a spec file (or take a spec built in Python)."""
-    return source if isinstance(source, Spec) else load_spec(source)
+    """Pass 1: read and check a spec file, or check a spec built in Python (the same checks)."""
+    if isinstance(source, Spec):
+        check_spec(source)
+        return source
+    return load_spec(source)
 
 
 def bind(spec: Spec) -> tuple[Robot, SymbolicKinematics]:
     """Pass 2: the robot model and its symbolic kinematics."""
     robot = load_robot(spec.robot, spec.base_dir)
     return robot, symbolic_kinematics(robot)
+
+
+def check_scene(spec: Spec, robot: Robot) -> None:
+    """Pass 2b (validate): the spec's ``scene:`` against the robot, as ``taskdsl sim`` checks it.
+
+    The controller does not read the scene, so ``compile`` skips this pass.
+    """
+    if spec.scene is not None:
+        diagnostics = scene_robot_diagnostics(spec, robot, spec.controller.rate)
+        if diagnostics:
+            raise SpecError(diagnostics)
 
 
 def lower(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy:
@@ -155,4 +170,5 @@ def validate(source: str | os.PathLike | Spec) -> Validation:
     """Runs every pass up to code generation; raises SpecError with all errors found."""
     spec = load(source)
     robot, kinematics = bind(spec)
+    check_scene(spec, robot)
     return Validation(spec, robot, lower(spec, robot, kinematics))

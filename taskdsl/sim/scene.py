@@ -21,16 +21,26 @@ joint; letting them collide would lock the arm.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from taskdsl.errors import Diagnostic, Location, SpecError, ToolchainError
+from taskdsl.model.scene_check import (  # noqa: F401  (the scene's names and checks, re-exported)
+    RESERVED_NAMES,
+    TOOL_BODY,
+    TOOL_FORCE,
+    TOOL_GEOM,
+    TOOL_SITE,
+    TOOL_TORQUE,
+    initial_configuration,
+    scene_of,
+    scene_robot_diagnostics,
+)
 from taskdsl.resources import sim_dir
-from taskdsl.spec.check import MAX_TIMESTEP, scene_diagnostics
-from taskdsl.spec.types import DisturbanceSpec, ObstacleSpec, SceneSpec, Spec, ToolSpec
+from taskdsl.spec.check import scene_diagnostics
+from taskdsl.spec.types import ObstacleSpec, Spec, ToolSpec
 
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
 
@@ -39,13 +49,6 @@ import pinocchio as pin  # noqa: E402
 
 #: Name of the static scene file in :func:`taskdsl.resources.sim_dir`.
 SCENE_FILE = "scene.xml"
-#: Names the scene builder gives its own elements (obstacle names may not take them).
-TOOL_GEOM = "taskdsl_tool"
-TOOL_BODY = "taskdsl_tool_body"
-TOOL_SITE = "taskdsl_tool_frame"
-TOOL_FORCE = "taskdsl_tool_force"
-TOOL_TORQUE = "taskdsl_tool_torque"
-RESERVED_NAMES = ("floor", TOOL_GEOM, TOOL_BODY, TOOL_SITE)
 
 # Collision bits (see the module docstring).
 _ROBOT_CONTYPE, _ROBOT_CONAFFINITY = 1, 0
@@ -92,11 +95,6 @@ class Scene:
     xml: str
 
 
-def scene_of(spec: Spec) -> SceneSpec:
-    """The spec's scene, or the default scene when the spec has no ``scene:`` section."""
-    return spec.scene if spec.scene is not None else SceneSpec(loc=spec.loc)
-
-
 def wrench_frame(spec: Spec) -> str | None:
     """The frame at which the contact wrench is measured and estimated.
 
@@ -110,37 +108,6 @@ def wrench_frame(spec: Spec) -> str | None:
         if task.type == "wrench" and task.frame:
             return task.frame
     return None
-
-
-def initial_configuration(spec: Spec, robot) -> np.ndarray:
-    """q at t = 0: the scene's ``initial`` (one value broadcasts to every joint), else zeros.
-
-    Raises:
-        SpecError: wrong length, or outside the robot's joint range; located at the scene.
-    """
-    scene = scene_of(spec)
-    n = robot.nq
-    if scene.initial is None:
-        return np.zeros(n)
-    q0 = np.asarray(scene.initial, dtype=float)
-    where = _where(scene, "initial", spec.loc)
-    if q0.size == 1:
-        q0 = np.full(n, float(q0[0]))
-    if q0.shape != (n,):
-        raise SpecError(
-            f"scene.initial has {q0.size} values; the robot has {n} joints ({', '.join(robot.joint_names)})",
-            where,
-        )
-    if not np.all(np.isfinite(q0)):
-        raise SpecError("scene.initial must be finite", where)
-    bad = [
-        f"{name} = {math.degrees(v):.1f} deg not in [{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
-        for name, v, lo, hi in zip(robot.joint_names, q0, robot.position_lower, robot.position_upper)
-        if not lo <= v <= hi
-    ]
-    if bad:
-        raise SpecError("scene.initial is outside the robot's joint range: " + "; ".join(bad), where)
-    return q0
 
 
 def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scene:
@@ -163,15 +130,10 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
     """
     scene = scene_of(spec)
     scene_loc = scene.loc or spec.loc
-    # Specs built in Python skip the loader: run its robot-free scene checks here too.
+    # Specs built in Python may skip the loader: its robot-free scene checks run here too.
     diagnostics: list[Diagnostic] = list(scene_diagnostics(scene))
     if not diagnostics:
-        diagnostics += _check_scene_numbers(scene, scene_loc, control_rate)
-        diagnostics += _check_tool(scene.tool, robot, scene_loc)
-        for obstacle in scene.obstacles:
-            diagnostics += _check_obstacle(obstacle, robot, scene_loc)
-        for disturbance in scene.disturbances:
-            diagnostics += _check_disturbance(disturbance, robot, scene_loc)
+        diagnostics += scene_robot_diagnostics(spec, robot, control_rate)
     frame = wrench_frame(spec)
     if frame is not None and frame not in robot.frame_names and scene.tool is None:
         # A wrench task's unknown frame is the binding stage's error; here we only need a
@@ -269,70 +231,6 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
     )
 
 
-# --- checks -------------------------------------------------------------------------------
-# The spec layer checks what needs no robot (shapes, sizes, signs, windows); these checks
-# need the robot (names, joint count and range) or the controller (its rate).
-
-
-def _where(record, key: str, fallback: Location | None) -> Location | None:
-    where = getattr(record, "where", None)
-    loc = where(key) if where is not None else None
-    return loc or getattr(record, "loc", None) or fallback
-
-
-def _check_scene_numbers(scene: SceneSpec, loc: Location | None, rate: float | None) -> list[Diagnostic]:
-    if rate is None or rate <= 0 or not (0.0 < scene.timestep <= MAX_TIMESTEP):
-        return []
-    ratio = 1.0 / (rate * scene.timestep)
-    if ratio >= 1.0 - 1e-9 and abs(ratio - round(ratio)) <= 1e-6:
-        return []
-    period_ms = 1e3 / rate
-    fits = [period_ms / k for k in range(1, 1000) if period_ms / k <= MAX_TIMESTEP * 1e3 + 1e-12]
-    round_fits = [f"{f:g} ms" for f in fits if abs(f * 1e3 - round(f * 1e3)) < 1e-6][:3]
-    return [
-        Diagnostic(
-            _where(scene, "timestep", loc),
-            f"the control period 1/{rate:g} Hz = {period_ms:g} ms is not a whole number of physics "
-            f"steps of {scene.timestep * 1e3:g} ms; choose a timestep that divides it, e.g. "
-            f"{', '.join(round_fits) or f'{fits[0]:g} ms'}",
-        )
-    ]
-
-
-def _check_tool(tool: ToolSpec | None, robot, scene_loc: Location | None) -> list[Diagnostic]:
-    if tool is None or tool.frame in robot.frame_names:
-        return []
-    return [
-        Diagnostic(
-            _where(tool, "frame", scene_loc),
-            f"unknown tool frame '{tool.frame}'; available: {', '.join(robot.frame_names)}",
-        )
-    ]
-
-
-def _check_obstacle(obstacle: ObstacleSpec, robot, scene_loc: Location | None) -> list[Diagnostic]:
-    taken = RESERVED_NAMES + tuple(robot.body_names)
-    if obstacle.name not in taken:
-        return []
-    return [
-        Diagnostic(
-            _where(obstacle, "name", scene_loc),
-            f"obstacle name '{obstacle.name}' is taken by the scene or the robot ({', '.join(taken)}); choose another",
-        )
-    ]
-
-
-def _check_disturbance(disturbance: DisturbanceSpec, robot, scene_loc: Location | None) -> list[Diagnostic]:
-    if disturbance.body in robot.body_names:
-        return []
-    return [
-        Diagnostic(
-            _where(disturbance, "body", scene_loc),
-            f"unknown disturbance body '{disturbance.body}'; available: {', '.join(robot.body_names)}",
-        )
-    ]
-
-
 # --- building -----------------------------------------------------------------------------
 
 
@@ -345,6 +243,9 @@ def _load_robot_into_scene(robot, robot_loc: Location | None) -> mujoco.MjSpec:
         raise SpecError(f"robot file not found: {urdf}", robot_loc)
     try:
         robot_spec = mujoco.MjSpec.from_file(str(urdf))
+        # Compiled alone first, so that what is wrong in the robot file (a missing mesh) is
+        # reported at the spec's robot, not at its scene.
+        robot_spec.compile()
     except ValueError as exc:
         raise SpecError(f"MuJoCo cannot read the robot file {urdf}: {exc}", robot_loc) from exc
     scene = mujoco.MjSpec.from_file(str(static))

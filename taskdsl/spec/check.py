@@ -46,9 +46,12 @@ TOOL_TYPES = ("sphere", "box", "cylinder")
 TOOL_SIZES = {"sphere": (1, "radius"), "box": (3, "half extents x, y, z"), "cylinder": (2, "radius, half length")}
 MAX_TIMESTEP = 0.001  # s; the simulation must step at least as fast as 1 kHz
 ORTHONORMAL_TOLERANCE = 1e-9
-# Names become C identifiers and file names: keep them short enough for both.
-IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
-IDENTIFIER_RULE = "an identifier (letters, digits, _; at most 64)"  # what IDENTIFIER allows, for messages
+# The one rule for the names a spec gives (the spec, its tasks, obstacles, ghc relations),
+# in the loader and in check_spec alike. \Z, not $: "$" also matches before a final newline.
+# Short enough for file names; the C gets them only mapped (codegen.emit.c_prefix makes any
+# name a C identifier and CasADi function name) or escaped (codegen.emit.c_string).
+IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}\Z")
+IDENTIFIER_RULE = "an identifier (ASCII letters, digits and _, not a digit first; at most 64)"  # what IDENTIFIER allows, for messages
 
 
 class _Collector:

@@ -9,10 +9,11 @@ of length 1 means "the same value for every row/joint".
 from __future__ import annotations
 
 import numbers
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from taskdsl.errors import Location
+from taskdsl.errors import Location, SpecError
 
 FORMAT_VERSION = 1
 
@@ -46,6 +47,11 @@ def as_float(value: Any) -> Any:
     return float(value) if _is_real(value) else value
 
 
+def _tuple(value: Any) -> Any:
+    """A list (or other iterable) as a tuple; a string, mapping or single record is left for check_kinds."""
+    return tuple(value) if isinstance(value, Iterable) and not isinstance(value, (str, bytes, Mapping)) else value
+
+
 def _floats(record: Any, *keys: str) -> None:
     for key in keys:
         object.__setattr__(record, key, as_float(getattr(record, key)))
@@ -73,6 +79,52 @@ def as_matrix_or_vector(value: Any) -> Any:
     return as_vector(value)
 
 
+# -- kinds of field values, for records built in Python --------------------------------------
+# The constructors refuse a value of the wrong kind (a string priority, a dict as a vector):
+# later stages would fail on it with a raw TypeError. Whether a value of the right kind is
+# allowed (priority >= 1, finite, sizes) is taskdsl.spec.check's job, as for YAML.
+Kind = tuple[Callable[[Any], bool], str]  # (test, what is allowed)
+
+
+def _is_vector(value: Any) -> bool:
+    return isinstance(value, tuple) and all(_is_real(item) for item in value)
+
+
+def _optional(kind: Kind) -> Kind:
+    return (lambda value: value is None or kind[0](value)), kind[1] + " or None"
+
+
+def _records(cls: type, what: str) -> Kind:
+    return (lambda value: isinstance(value, tuple) and all(isinstance(item, cls) for item in value)), f"a list of {what}"
+
+
+TEXT: Kind = (lambda value: isinstance(value, str), "a string")
+NUMBER: Kind = (_is_real, "a number")
+INTEGER: Kind = (_is_real, "an integer")  # 1.5 has the kind; check_spec refuses it, located
+VECTOR: Kind = (_is_vector, "a number or a list of numbers")
+MATRIX_OR_VECTOR: Kind = (
+    lambda value: _is_real(value) or _is_vector(value) or (isinstance(value, tuple) and all(_is_vector(row) for row in value)),
+    "a number, a list of numbers or a matrix (a list of rows)",
+)
+TEXTS: Kind = (lambda value: isinstance(value, tuple) and all(isinstance(item, str) for item in value), "a list of strings")
+BOOLEAN: Kind = (lambda value: isinstance(value, bool), "true or false")
+
+
+def check_kinds(record: Any, kinds: dict[str, Kind]) -> None:
+    """Raise a :class:`SpecError` naming the first field whose value is not of its kind.
+
+    Raises:
+        SpecError: ``TaskSpec 'reach': priority must be an integer, got '2' (str)``, located
+            where the record came from, if known.
+    """
+    for key, (test, allowed) in kinds.items():
+        value = getattr(record, key)
+        if not test(value):
+            name = getattr(record, "name", None)
+            label = type(record).__name__ + (f" {name!r}" if key != "name" and isinstance(name, str) and name else "")
+            raise SpecError(f"{label}: {key} must be {allowed}, got {value!r} ({type(value).__name__})", record.where(key))
+
+
 class _Located:
     """Mixin of the spec records: where a key's value came from in the spec file."""
 
@@ -97,6 +149,7 @@ class RobotSpec(_Located):
         # A URDF replaces the built-in model: RobotSpec(urdf=...) means the same as in YAML.
         if self.urdf is not None:
             object.__setattr__(self, "builtin", None)
+        check_kinds(self, {"builtin": _optional(TEXT), "urdf": _optional(TEXT)})
 
 
 @dataclass(frozen=True)
@@ -129,6 +182,7 @@ class ReversePrioritySpec(_Located):
 
     def __post_init__(self) -> None:
         _floats(self, "lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer")
+        check_kinds(self, {**dict.fromkeys(("lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer"), NUMBER), "blend": BOOLEAN})
 
 
 @dataclass(frozen=True)
@@ -158,8 +212,9 @@ class PriorityRelation(_Located):
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tasks", tuple(self.tasks))
+        object.__setattr__(self, "tasks", _tuple(self.tasks))
         _floats(self, "alpha")
+        check_kinds(self, {"tasks": TEXTS, "kind": (lambda kind: kind in ("strict", "soft", "equal"), "'strict', 'soft' or 'equal'"), "alpha": NUMBER})
 
 
 @dataclass(frozen=True)
@@ -186,8 +241,9 @@ class PriorityStage(_Located):
 
     def __post_init__(self) -> None:
         for key in ("priorities", "insert", "remove"):
-            object.__setattr__(self, key, tuple(getattr(self, key)))
+            object.__setattr__(self, key, _tuple(getattr(self, key)))
         _floats(self, "at", "duration")
+        check_kinds(self, {"at": NUMBER, "duration": NUMBER, "priorities": _records(PriorityRelation, "PriorityRelation"), "insert": TEXTS, "remove": TEXTS})
 
 
 @dataclass(frozen=True)
@@ -214,8 +270,10 @@ class GhcSpec(_Located):
 
     def __post_init__(self) -> None:
         for key in ("priorities", "absent", "schedule"):
-            object.__setattr__(self, key, tuple(getattr(self, key)))
+            object.__setattr__(self, key, _tuple(getattr(self, key)))
         _floats(self, "tolerance")
+        check_kinds(self, {"tolerance": NUMBER, "priorities": _records(PriorityRelation, "PriorityRelation"), "absent": TEXTS,
+                           "schedule": _records(PriorityStage, "PriorityStage")})
 
 
 @dataclass(frozen=True)
@@ -233,6 +291,9 @@ class ControllerSpec(_Located):
     def __post_init__(self) -> None:
         object.__setattr__(self, "stiffness", as_vector(self.stiffness))
         _floats(self, "rate", "regularization")
+        check_kinds(self, {"rate": NUMBER, "stiffness": VECTOR, "regularization": NUMBER, "strategy": TEXT, "solver": TEXT,
+                           "reverse_priority": _optional((lambda v: isinstance(v, ReversePrioritySpec), "a ReversePrioritySpec")),
+                           "ghc": _optional((lambda v: isinstance(v, GhcSpec), "a GhcSpec"))})
 
 
 @dataclass(frozen=True)
@@ -253,6 +314,8 @@ class LimitsSpec(_Located):
         object.__setattr__(self, "position", position)
         for key in ("velocity", "acceleration", "torque"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
+        pair = (lambda value: isinstance(value, tuple) and all(_is_vector(side) for side in value), "a pair (lower, upper) of numbers or lists")
+        check_kinds(self, {"position": _optional(pair), **dict.fromkeys(("velocity", "acceleration", "torque"), _optional(VECTOR))})
 
 
 @dataclass(frozen=True)
@@ -305,6 +368,13 @@ class TaskSpec(_Located):
                 subspace = as_matrix_or_vector(subspace)
         object.__setattr__(self, "subspace", subspace)
         _floats(self, "weight")
+        bound = _optional(VECTOR)
+        check_kinds(self, {
+            "name": TEXT, "type": TEXT, "priority": INTEGER, "frame": _optional(TEXT),
+            "subspace": _optional((lambda v: TEXTS[0](v) or MATRIX_OR_VECTOR[0](v), "row names or a matrix (a list of rows)")),
+            "target": (lambda v: v == "initial" or bound[0](v), "'initial', " + bound[1]), "min": bound, "max": bound,
+            "gain": MATRIX_OR_VECTOR, "weight": NUMBER,
+        })
 
     @property
     def full_rows(self) -> tuple[str, ...] | None:
@@ -351,6 +421,7 @@ class ObstacleSpec(_Located):
         for key in ("position", "size", "normal"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
         _floats(self, "friction")
+        check_kinds(self, {"name": TEXT, "type": TEXT, "position": VECTOR, "size": VECTOR, "normal": VECTOR, "friction": NUMBER})
 
 
 @dataclass(frozen=True)
@@ -367,6 +438,7 @@ class ToolSpec(_Located):
     def __post_init__(self) -> None:
         for key in ("size", "offset"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
+        check_kinds(self, {"frame": TEXT, "type": TEXT, "size": VECTOR, "offset": VECTOR})
 
 
 @dataclass(frozen=True)
@@ -385,6 +457,7 @@ class DisturbanceSpec(_Located):
         for key in ("force", "torque"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
         _floats(self, "start", "end")
+        check_kinds(self, {"body": TEXT, "force": VECTOR, "torque": VECTOR, "start": NUMBER, "end": NUMBER})
 
 
 @dataclass(frozen=True)
@@ -403,8 +476,11 @@ class SceneSpec(_Located):
     def __post_init__(self) -> None:
         object.__setattr__(self, "initial", as_vector(self.initial))
         _floats(self, "duration", "timestep")
-        object.__setattr__(self, "obstacles", tuple(self.obstacles))
-        object.__setattr__(self, "disturbances", tuple(self.disturbances))
+        object.__setattr__(self, "obstacles", _tuple(self.obstacles))
+        object.__setattr__(self, "disturbances", _tuple(self.disturbances))
+        check_kinds(self, {"initial": _optional(VECTOR), "duration": NUMBER, "timestep": NUMBER,
+                           "tool": _optional((lambda v: isinstance(v, ToolSpec), "a ToolSpec")),
+                           "obstacles": _records(ObstacleSpec, "ObstacleSpec"), "disturbances": _records(DisturbanceSpec, "DisturbanceSpec")})
 
 
 @dataclass(frozen=True)
@@ -423,7 +499,15 @@ class Spec(_Located):
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tasks", tuple(self.tasks))
+        object.__setattr__(self, "tasks", _tuple(self.tasks))
+        check_kinds(self, {
+            "name": TEXT, "tasks": _records(TaskSpec, "TaskSpec"),
+            "robot": (lambda v: isinstance(v, RobotSpec), "a RobotSpec"),
+            "controller": (lambda v: isinstance(v, ControllerSpec), "a ControllerSpec"),
+            "limits": (lambda v: isinstance(v, LimitsSpec), "a LimitsSpec"),
+            "scene": _optional((lambda v: isinstance(v, SceneSpec), "a SceneSpec")),
+            "version": (lambda v: isinstance(v, numbers.Integral) and not isinstance(v, bool), "an integer"),
+        })
 
     @property
     def base_dir(self) -> str:

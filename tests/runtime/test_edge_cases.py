@@ -255,8 +255,8 @@ def test_state_outside_the_joint_windows(case, compiled):
 
 # -- absurd but accepted spec numbers -----------------------------------------------------------------
 
+# (A gain of 1e300 is a located spec error, for YAML and Python specs alike: tests/spec/test_python_specs.py.)
 ABSURD = {
-    "gain_1e300": TaskSpec(name="t", type="joint_position", target=(0.1,), gain=1e300),
     "weight_1e300": TaskSpec(name="t", type="joint_position", target=(0.1,), weight=1e300),
     "weight_1e-300": TaskSpec(name="t", type="joint_position", target=(0.1,), weight=1e-300),
     "target_1e300": TaskSpec(name="t", type="joint_position", target=(1e300,)),
