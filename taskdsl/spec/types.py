@@ -94,8 +94,12 @@ def _optional(kind: Kind) -> Kind:
     return (lambda value: value is None or kind[0](value)), kind[1] + " or None"
 
 
-def _records(cls: type, what: str) -> Kind:
-    return (lambda value: isinstance(value, tuple) and all(isinstance(item, cls) for item in value)), f"a list of {what}"
+def _instance(cls: type) -> Kind:
+    return (lambda value: isinstance(value, cls)), f"a {cls.__name__}"
+
+
+def _records(cls: type) -> Kind:
+    return (lambda value: isinstance(value, tuple) and all(isinstance(item, cls) for item in value)), f"a list of {cls.__name__}"
 
 
 TEXT: Kind = (lambda value: isinstance(value, str), "a string")
@@ -108,6 +112,8 @@ MATRIX_OR_VECTOR: Kind = (
 )
 TEXTS: Kind = (lambda value: isinstance(value, tuple) and all(isinstance(item, str) for item in value), "a list of strings")
 BOOLEAN: Kind = (lambda value: isinstance(value, bool), "true or false")
+BOUND: Kind = _optional(VECTOR)
+PAIR: Kind = (lambda value: isinstance(value, tuple) and all(_is_vector(side) for side in value), "a pair (lower, upper) of numbers or lists")
 
 
 def check_kinds(record: Any, kinds: dict[str, Kind]) -> None:
@@ -136,6 +142,9 @@ class _Located:
         return self.field_locs.get(key, self.loc)
 
 
+_ROBOT_SPEC_KINDS: dict[str, Kind] = {"builtin": _optional(TEXT), "urdf": _optional(TEXT)}
+
+
 @dataclass(frozen=True)
 class RobotSpec(_Located):
     """A built-in model (``builtin='lwr4'``) or a URDF file (absolute, or relative to the spec file)."""
@@ -149,7 +158,13 @@ class RobotSpec(_Located):
         # A URDF replaces the built-in model: RobotSpec(urdf=...) means the same as in YAML.
         if self.urdf is not None:
             object.__setattr__(self, "builtin", None)
-        check_kinds(self, {"builtin": _optional(TEXT), "urdf": _optional(TEXT)})
+        check_kinds(self, _ROBOT_SPEC_KINDS)
+
+
+_REVERSE_PRIORITY_SPEC_KINDS: dict[str, Kind] = {
+    **dict.fromkeys(("lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer"), NUMBER),
+    "blend": BOOLEAN,
+}
 
 
 @dataclass(frozen=True)
@@ -182,7 +197,12 @@ class ReversePrioritySpec(_Located):
 
     def __post_init__(self) -> None:
         _floats(self, "lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer")
-        check_kinds(self, {**dict.fromkeys(("lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer"), NUMBER), "blend": BOOLEAN})
+        check_kinds(self, _REVERSE_PRIORITY_SPEC_KINDS)
+
+
+_PRIORITY_RELATION_KINDS: dict[str, Kind] = {
+    "tasks": TEXTS, "kind": (lambda kind: kind in ("strict", "soft", "equal"), "'strict', 'soft' or 'equal'"), "alpha": NUMBER,
+}
 
 
 @dataclass(frozen=True)
@@ -214,7 +234,10 @@ class PriorityRelation(_Located):
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", _tuple(self.tasks))
         _floats(self, "alpha")
-        check_kinds(self, {"tasks": TEXTS, "kind": (lambda kind: kind in ("strict", "soft", "equal"), "'strict', 'soft' or 'equal'"), "alpha": NUMBER})
+        check_kinds(self, _PRIORITY_RELATION_KINDS)
+
+
+_PRIORITY_STAGE_KINDS: dict[str, Kind] = {"at": NUMBER, "duration": NUMBER, "priorities": _records(PriorityRelation), "insert": TEXTS, "remove": TEXTS}
 
 
 @dataclass(frozen=True)
@@ -243,7 +266,10 @@ class PriorityStage(_Located):
         for key in ("priorities", "insert", "remove"):
             object.__setattr__(self, key, _tuple(getattr(self, key)))
         _floats(self, "at", "duration")
-        check_kinds(self, {"at": NUMBER, "duration": NUMBER, "priorities": _records(PriorityRelation, "PriorityRelation"), "insert": TEXTS, "remove": TEXTS})
+        check_kinds(self, _PRIORITY_STAGE_KINDS)
+
+
+_GHC_SPEC_KINDS: dict[str, Kind] = {"tolerance": NUMBER, "priorities": _records(PriorityRelation), "absent": TEXTS, "schedule": _records(PriorityStage)}
 
 
 @dataclass(frozen=True)
@@ -272,8 +298,13 @@ class GhcSpec(_Located):
         for key in ("priorities", "absent", "schedule"):
             object.__setattr__(self, key, _tuple(getattr(self, key)))
         _floats(self, "tolerance")
-        check_kinds(self, {"tolerance": NUMBER, "priorities": _records(PriorityRelation, "PriorityRelation"), "absent": TEXTS,
-                           "schedule": _records(PriorityStage, "PriorityStage")})
+        check_kinds(self, _GHC_SPEC_KINDS)
+
+
+_CONTROLLER_SPEC_KINDS: dict[str, Kind] = {
+    "rate": NUMBER, "stiffness": VECTOR, "regularization": NUMBER, "strategy": TEXT, "solver": TEXT,
+    "reverse_priority": _optional(_instance(ReversePrioritySpec)), "ghc": _optional(_instance(GhcSpec)),
+}
 
 
 @dataclass(frozen=True)
@@ -291,9 +322,10 @@ class ControllerSpec(_Located):
     def __post_init__(self) -> None:
         object.__setattr__(self, "stiffness", as_vector(self.stiffness))
         _floats(self, "rate", "regularization")
-        check_kinds(self, {"rate": NUMBER, "stiffness": VECTOR, "regularization": NUMBER, "strategy": TEXT, "solver": TEXT,
-                           "reverse_priority": _optional((lambda v: isinstance(v, ReversePrioritySpec), "a ReversePrioritySpec")),
-                           "ghc": _optional((lambda v: isinstance(v, GhcSpec), "a GhcSpec"))})
+        check_kinds(self, _CONTROLLER_SPEC_KINDS)
+
+
+_LIMITS_SPEC_KINDS: dict[str, Kind] = {"position": _optional(PAIR), **dict.fromkeys(("velocity", "acceleration", "torque"), _optional(VECTOR))}
 
 
 @dataclass(frozen=True)
@@ -314,8 +346,15 @@ class LimitsSpec(_Located):
         object.__setattr__(self, "position", position)
         for key in ("velocity", "acceleration", "torque"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
-        pair = (lambda value: isinstance(value, tuple) and all(_is_vector(side) for side in value), "a pair (lower, upper) of numbers or lists")
-        check_kinds(self, {"position": _optional(pair), **dict.fromkeys(("velocity", "acceleration", "torque"), _optional(VECTOR))})
+        check_kinds(self, _LIMITS_SPEC_KINDS)
+
+
+_TASK_SPEC_KINDS: dict[str, Kind] = {
+    "name": TEXT, "type": TEXT, "priority": INTEGER, "frame": _optional(TEXT),
+    "subspace": _optional((lambda v: TEXTS[0](v) or MATRIX_OR_VECTOR[0](v), "row names or a matrix (a list of rows)")),
+    "target": (lambda v: v == "initial" or BOUND[0](v), "'initial', " + BOUND[1]), "min": BOUND, "max": BOUND,
+    "gain": MATRIX_OR_VECTOR, "weight": NUMBER,
+}
 
 
 @dataclass(frozen=True)
@@ -368,13 +407,7 @@ class TaskSpec(_Located):
                 subspace = as_matrix_or_vector(subspace)
         object.__setattr__(self, "subspace", subspace)
         _floats(self, "weight")
-        bound = _optional(VECTOR)
-        check_kinds(self, {
-            "name": TEXT, "type": TEXT, "priority": INTEGER, "frame": _optional(TEXT),
-            "subspace": _optional((lambda v: TEXTS[0](v) or MATRIX_OR_VECTOR[0](v), "row names or a matrix (a list of rows)")),
-            "target": (lambda v: v == "initial" or bound[0](v), "'initial', " + bound[1]), "min": bound, "max": bound,
-            "gain": MATRIX_OR_VECTOR, "weight": NUMBER,
-        })
+        check_kinds(self, _TASK_SPEC_KINDS)
 
     @property
     def full_rows(self) -> tuple[str, ...] | None:
@@ -404,6 +437,9 @@ class TaskSpec(_Located):
         return self.min, self.max
 
 
+_OBSTACLE_SPEC_KINDS: dict[str, Kind] = {"name": TEXT, "type": TEXT, "position": VECTOR, "size": VECTOR, "normal": VECTOR, "friction": NUMBER}
+
+
 @dataclass(frozen=True)
 class ObstacleSpec(_Located):
     """A static obstacle of the simulation scene."""
@@ -421,7 +457,10 @@ class ObstacleSpec(_Located):
         for key in ("position", "size", "normal"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
         _floats(self, "friction")
-        check_kinds(self, {"name": TEXT, "type": TEXT, "position": VECTOR, "size": VECTOR, "normal": VECTOR, "friction": NUMBER})
+        check_kinds(self, _OBSTACLE_SPEC_KINDS)
+
+
+_TOOL_SPEC_KINDS: dict[str, Kind] = {"frame": TEXT, "type": TEXT, "size": VECTOR, "offset": VECTOR}
 
 
 @dataclass(frozen=True)
@@ -438,7 +477,10 @@ class ToolSpec(_Located):
     def __post_init__(self) -> None:
         for key in ("size", "offset"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
-        check_kinds(self, {"frame": TEXT, "type": TEXT, "size": VECTOR, "offset": VECTOR})
+        check_kinds(self, _TOOL_SPEC_KINDS)
+
+
+_DISTURBANCE_SPEC_KINDS: dict[str, Kind] = {"body": TEXT, "force": VECTOR, "torque": VECTOR, "start": NUMBER, "end": NUMBER}
 
 
 @dataclass(frozen=True)
@@ -457,7 +499,13 @@ class DisturbanceSpec(_Located):
         for key in ("force", "torque"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
         _floats(self, "start", "end")
-        check_kinds(self, {"body": TEXT, "force": VECTOR, "torque": VECTOR, "start": NUMBER, "end": NUMBER})
+        check_kinds(self, _DISTURBANCE_SPEC_KINDS)
+
+
+_SCENE_SPEC_KINDS: dict[str, Kind] = {
+    "initial": _optional(VECTOR), "duration": NUMBER, "timestep": NUMBER, "tool": _optional(_instance(ToolSpec)),
+    "obstacles": _records(ObstacleSpec), "disturbances": _records(DisturbanceSpec),
+}
 
 
 @dataclass(frozen=True)
@@ -478,9 +526,17 @@ class SceneSpec(_Located):
         _floats(self, "duration", "timestep")
         object.__setattr__(self, "obstacles", _tuple(self.obstacles))
         object.__setattr__(self, "disturbances", _tuple(self.disturbances))
-        check_kinds(self, {"initial": _optional(VECTOR), "duration": NUMBER, "timestep": NUMBER,
-                           "tool": _optional((lambda v: isinstance(v, ToolSpec), "a ToolSpec")),
-                           "obstacles": _records(ObstacleSpec, "ObstacleSpec"), "disturbances": _records(DisturbanceSpec, "DisturbanceSpec")})
+        check_kinds(self, _SCENE_SPEC_KINDS)
+
+
+_SPEC_KINDS: dict[str, Kind] = {
+    "name": TEXT, "tasks": _records(TaskSpec),
+    "robot": _instance(RobotSpec),
+    "controller": _instance(ControllerSpec),
+    "limits": _instance(LimitsSpec),
+    "scene": _optional(_instance(SceneSpec)),
+    "version": (lambda v: isinstance(v, numbers.Integral) and not isinstance(v, bool), "an integer"),
+}
 
 
 @dataclass(frozen=True)
@@ -500,14 +556,7 @@ class Spec(_Located):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", _tuple(self.tasks))
-        check_kinds(self, {
-            "name": TEXT, "tasks": _records(TaskSpec, "TaskSpec"),
-            "robot": (lambda v: isinstance(v, RobotSpec), "a RobotSpec"),
-            "controller": (lambda v: isinstance(v, ControllerSpec), "a ControllerSpec"),
-            "limits": (lambda v: isinstance(v, LimitsSpec), "a LimitsSpec"),
-            "scene": _optional((lambda v: isinstance(v, SceneSpec), "a SceneSpec")),
-            "version": (lambda v: isinstance(v, numbers.Integral) and not isinstance(v, bool), "an integer"),
-        })
+        check_kinds(self, _SPEC_KINDS)
 
     @property
     def base_dir(self) -> str:
