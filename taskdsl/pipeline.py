@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from taskdsl.codegen import build_library, c_prefix, emit_sources, spec_digest
-from taskdsl.errors import SpecError, TaskdslError
+from taskdsl.errors import Diagnostic, SpecError, TaskdslError
 from taskdsl.levels import Hierarchy, lower_hierarchy
 from taskdsl.model import Robot, SymbolicKinematics, load_robot, symbolic_kinematics
 from taskdsl.model.scene_check import scene_robot_diagnostics
@@ -49,15 +49,12 @@ def bind(spec: Spec) -> tuple[Robot, SymbolicKinematics]:
     return robot, symbolic_kinematics(robot)
 
 
-def check_scene(spec: Spec, robot: Robot) -> None:
-    """Pass 2b (validate): the spec's ``scene:`` against the robot, as ``taskdsl sim`` checks it.
+def check_scene(spec: Spec, robot: Robot) -> list[Diagnostic]:
+    """Pass 2b (validate): what is wrong with the spec's ``scene:`` for the robot, as ``taskdsl sim`` checks it.
 
     The controller does not read the scene, so ``compile`` skips this pass.
     """
-    if spec.scene is not None:
-        diagnostics = scene_robot_diagnostics(spec, robot, spec.controller.rate)
-        if diagnostics:
-            raise SpecError(diagnostics)
+    return scene_robot_diagnostics(spec, robot, spec.controller.rate) if spec.scene is not None else []
 
 
 def lower(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy:
@@ -170,5 +167,11 @@ def validate(source: str | os.PathLike | Spec) -> Validation:
     """Runs every pass up to code generation; raises SpecError with all errors found."""
     spec = load(source)
     robot, kinematics = bind(spec)
-    check_scene(spec, robot)
-    return Validation(spec, robot, lower(spec, robot, kinematics))
+    scene_problems = check_scene(spec, robot)
+    try:
+        hierarchy = lower(spec, robot, kinematics)
+    except SpecError as exc:
+        raise SpecError(scene_problems + exc.diagnostics) from None
+    if scene_problems:
+        raise SpecError(scene_problems)
+    return Validation(spec, robot, hierarchy)

@@ -204,7 +204,7 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
     unprintable = unprintable_names(model)
     if unprintable:
         raise SpecError(
-            f"robot file '{path}': {', '.join(unprintable)} not printable ASCII; "
+            f"robot file '{path}' has names that are not printable ASCII: {', '.join(unprintable)}; "
             "joint, link and frame names may use the characters from space to '~' only",
             loc,
         )

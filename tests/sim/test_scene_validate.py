@@ -66,3 +66,12 @@ def test_mujoco_errors_about_the_robot_file_are_located_at_the_robot(tmp_path):
     (diagnostic,) = caught.value.diagnostics
     assert (diagnostic.location.line, diagnostic.location.col) == (4, 3), str(diagnostic)
     assert "missing_hand.stl" in diagnostic.message and "robot file" in diagnostic.message
+
+
+def test_validate_reports_scene_and_task_problems_together():
+    spec = Spec(name="both", tasks=(TaskSpec("reach", "position", frame="hand", target=(0.5, 0.0, 0.5)),),
+                scene=SceneSpec(initial=(0.0, 0.1, 0.2)))
+    with pytest.raises(SpecError) as caught:
+        pipeline.validate(spec)
+    text = str(caught.value)
+    assert "scene.initial has 3 values" in text and "unknown frame 'hand'" in text
