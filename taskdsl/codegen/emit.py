@@ -40,16 +40,17 @@ def c_string(text: str) -> str:
     """``text`` as a C string literal, the one way a name from a spec or robot file reaches C.
 
     Printable ASCII stays as it is except ``"``, ``\\`` and ``?`` (escaped: no trigraph can
-    form); every other byte of the UTF-8 text (newlines, controls, non-ASCII) becomes a
-    three-digit octal escape, which cannot run into a following digit. Inside the literal,
-    ``*/``, ``//`` and ``#`` are plain characters, and nothing ends the literal early.
+    form) and ``*``; every other byte of the UTF-8 text (newlines, controls, non-ASCII) and
+    ``*`` become three-digit octal escapes, which cannot run into a following digit. Nothing
+    ends the literal early, ``//`` and ``#`` in it are plain characters, and with no ``*`` in
+    it, it cannot open or close a comment either: it is safe in a comment too.
     """
     out = []
     for byte in str(text).encode("utf-8", "surrogatepass"):
         char = chr(byte)
         if char in '"\\?':
             out.append("\\" + char)
-        elif 0x20 <= byte < 0x7F:
+        elif 0x20 <= byte < 0x7F and char != "*":
             out.append(char)
         else:
             out.append(f"\\{byte:03o}")
@@ -177,7 +178,6 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     context = {
         "stamp": stamp,
         "prefix": prefix,
-        "name": hierarchy.name,
         "strategy": hierarchy.strategy.name,
         "n": hierarchy.n,
         "np": hierarchy.parameters.size,

@@ -167,7 +167,7 @@ def test_c_string_survives_every_c_special_sequence(tmp_path):
     program = "#include <stdio.h>\nint main(void) {\n" + "\n".join(lines) + "\n    return 0;\n}\n"
     for literal in map(c_string, texts):
         assert literal.isascii() and literal.isprintable(), literal  # no newline or other byte to misread
-        assert "??" not in literal and "*/" not in outside_string_literals(literal)
+        assert "??" not in literal and "*" not in literal  # safe inside a comment too: it cannot open or close one
     source = tmp_path / "names.c"
     source.write_text(program)
     # -trigraphs: the strictest reading (ISO C before C23 replaces ??/ even inside literals).
