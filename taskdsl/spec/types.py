@@ -9,10 +9,11 @@ of length 1 means "the same value for every row/joint".
 from __future__ import annotations
 
 import numbers
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from taskdsl.errors import Location
+from taskdsl.errors import Location, SpecError
 
 FORMAT_VERSION = 1
 
@@ -46,6 +47,11 @@ def as_float(value: Any) -> Any:
     return float(value) if _is_real(value) else value
 
 
+def _tuple(value: Any) -> Any:
+    """A list (or other iterable) as a tuple; a string, mapping or single record is left for check_kinds."""
+    return tuple(value) if isinstance(value, Iterable) and not isinstance(value, (str, bytes, Mapping)) else value
+
+
 def _floats(record: Any, *keys: str) -> None:
     for key in keys:
         object.__setattr__(record, key, as_float(getattr(record, key)))
@@ -73,6 +79,58 @@ def as_matrix_or_vector(value: Any) -> Any:
     return as_vector(value)
 
 
+# -- kinds of field values, for records built in Python --------------------------------------
+# The constructors refuse a value of the wrong kind (a string priority, a dict as a vector):
+# later stages would fail on it with a raw TypeError. Whether a value of the right kind is
+# allowed (priority >= 1, finite, sizes) is taskdsl.spec.check's job, as for YAML.
+Kind = tuple[Callable[[Any], bool], str]  # (test, what is allowed)
+
+
+def _is_vector(value: Any) -> bool:
+    return isinstance(value, tuple) and all(_is_real(item) for item in value)
+
+
+def _optional(kind: Kind) -> Kind:
+    return (lambda value: value is None or kind[0](value)), kind[1] + " or None"
+
+
+def _instance(cls: type) -> Kind:
+    return (lambda value: isinstance(value, cls)), f"a {cls.__name__}"
+
+
+def _records(cls: type) -> Kind:
+    return (lambda value: isinstance(value, tuple) and all(isinstance(item, cls) for item in value)), f"a list of {cls.__name__}"
+
+
+TEXT: Kind = (lambda value: isinstance(value, str), "a string")
+NUMBER: Kind = (_is_real, "a number")
+INTEGER: Kind = (_is_real, "an integer")  # 1.5 has the kind; check_spec refuses it, located
+VECTOR: Kind = (_is_vector, "a number or a list of numbers")
+MATRIX_OR_VECTOR: Kind = (
+    lambda value: _is_real(value) or _is_vector(value) or (isinstance(value, tuple) and all(_is_vector(row) for row in value)),
+    "a number, a list of numbers or a matrix (a list of rows)",
+)
+TEXTS: Kind = (lambda value: isinstance(value, tuple) and all(isinstance(item, str) for item in value), "a list of strings")
+BOOLEAN: Kind = (lambda value: isinstance(value, bool), "true or false")
+BOUND: Kind = _optional(VECTOR)
+PAIR: Kind = (lambda value: isinstance(value, tuple) and all(_is_vector(side) for side in value), "a pair (lower, upper) of numbers or lists")
+
+
+def check_kinds(record: Any, kinds: dict[str, Kind]) -> None:
+    """Raise a :class:`SpecError` naming the first field whose value is not of its kind.
+
+    Raises:
+        SpecError: ``TaskSpec 'reach': priority must be an integer, got '2' (str)``, located
+            where the record came from, if known.
+    """
+    for key, (test, allowed) in kinds.items():
+        value = getattr(record, key)
+        if not test(value):
+            name = getattr(record, "name", None)
+            label = type(record).__name__ + (f" {name!r}" if key != "name" and isinstance(name, str) and name else "")
+            raise SpecError(f"{label}: {key} must be {allowed}, got {value!r} ({type(value).__name__})", record.where(key))
+
+
 class _Located:
     """Mixin of the spec records: where a key's value came from in the spec file."""
 
@@ -82,6 +140,9 @@ class _Located:
     def where(self, key: str) -> Location | None:
         """Location of one key's value (falls back to the record's own location)."""
         return self.field_locs.get(key, self.loc)
+
+
+_ROBOT_SPEC_KINDS: dict[str, Kind] = {"builtin": _optional(TEXT), "urdf": _optional(TEXT)}
 
 
 @dataclass(frozen=True)
@@ -97,6 +158,13 @@ class RobotSpec(_Located):
         # A URDF replaces the built-in model: RobotSpec(urdf=...) means the same as in YAML.
         if self.urdf is not None:
             object.__setattr__(self, "builtin", None)
+        check_kinds(self, _ROBOT_SPEC_KINDS)
+
+
+_REVERSE_PRIORITY_SPEC_KINDS: dict[str, Kind] = {
+    **dict.fromkeys(("lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer"), NUMBER),
+    "blend": BOOLEAN,
+}
 
 
 @dataclass(frozen=True)
@@ -131,6 +199,12 @@ class ReversePrioritySpec(_Located):
 
     def __post_init__(self) -> None:
         _floats(self, "lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer")
+        check_kinds(self, _REVERSE_PRIORITY_SPEC_KINDS)
+
+
+_PRIORITY_RELATION_KINDS: dict[str, Kind] = {
+    "tasks": TEXTS, "kind": (lambda kind: kind in ("strict", "soft", "equal"), "'strict', 'soft' or 'equal'"), "alpha": NUMBER,
+}
 
 
 @dataclass(frozen=True)
@@ -160,8 +234,12 @@ class PriorityRelation(_Located):
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tasks", tuple(self.tasks))
+        object.__setattr__(self, "tasks", _tuple(self.tasks))
         _floats(self, "alpha")
+        check_kinds(self, _PRIORITY_RELATION_KINDS)
+
+
+_PRIORITY_STAGE_KINDS: dict[str, Kind] = {"at": NUMBER, "duration": NUMBER, "priorities": _records(PriorityRelation), "insert": TEXTS, "remove": TEXTS}
 
 
 @dataclass(frozen=True)
@@ -188,8 +266,12 @@ class PriorityStage(_Located):
 
     def __post_init__(self) -> None:
         for key in ("priorities", "insert", "remove"):
-            object.__setattr__(self, key, tuple(getattr(self, key)))
+            object.__setattr__(self, key, _tuple(getattr(self, key)))
         _floats(self, "at", "duration")
+        check_kinds(self, _PRIORITY_STAGE_KINDS)
+
+
+_GHC_SPEC_KINDS: dict[str, Kind] = {"tolerance": NUMBER, "priorities": _records(PriorityRelation), "absent": TEXTS, "schedule": _records(PriorityStage)}
 
 
 @dataclass(frozen=True)
@@ -216,8 +298,15 @@ class GhcSpec(_Located):
 
     def __post_init__(self) -> None:
         for key in ("priorities", "absent", "schedule"):
-            object.__setattr__(self, key, tuple(getattr(self, key)))
+            object.__setattr__(self, key, _tuple(getattr(self, key)))
         _floats(self, "tolerance")
+        check_kinds(self, _GHC_SPEC_KINDS)
+
+
+_CONTROLLER_SPEC_KINDS: dict[str, Kind] = {
+    "rate": NUMBER, "stiffness": VECTOR, "regularization": NUMBER, "strategy": TEXT, "solver": TEXT,
+    "reverse_priority": _optional(_instance(ReversePrioritySpec)), "ghc": _optional(_instance(GhcSpec)),
+}
 
 
 @dataclass(frozen=True)
@@ -235,6 +324,10 @@ class ControllerSpec(_Located):
     def __post_init__(self) -> None:
         object.__setattr__(self, "stiffness", as_vector(self.stiffness))
         _floats(self, "rate", "regularization")
+        check_kinds(self, _CONTROLLER_SPEC_KINDS)
+
+
+_LIMITS_SPEC_KINDS: dict[str, Kind] = {"position": _optional(PAIR), **dict.fromkeys(("velocity", "acceleration", "torque"), _optional(VECTOR))}
 
 
 @dataclass(frozen=True)
@@ -255,6 +348,15 @@ class LimitsSpec(_Located):
         object.__setattr__(self, "position", position)
         for key in ("velocity", "acceleration", "torque"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
+        check_kinds(self, _LIMITS_SPEC_KINDS)
+
+
+_TASK_SPEC_KINDS: dict[str, Kind] = {
+    "name": TEXT, "type": TEXT, "priority": INTEGER, "frame": _optional(TEXT),
+    "subspace": _optional((lambda v: TEXTS[0](v) or MATRIX_OR_VECTOR[0](v), "row names or a matrix (a list of rows)")),
+    "target": (lambda v: v == "initial" or BOUND[0](v), "'initial', " + BOUND[1]), "min": BOUND, "max": BOUND,
+    "gain": MATRIX_OR_VECTOR, "weight": NUMBER,
+}
 
 
 @dataclass(frozen=True)
@@ -307,6 +409,7 @@ class TaskSpec(_Located):
                 subspace = as_matrix_or_vector(subspace)
         object.__setattr__(self, "subspace", subspace)
         _floats(self, "weight")
+        check_kinds(self, _TASK_SPEC_KINDS)
 
     @property
     def full_rows(self) -> tuple[str, ...] | None:
@@ -336,6 +439,9 @@ class TaskSpec(_Located):
         return self.min, self.max
 
 
+_OBSTACLE_SPEC_KINDS: dict[str, Kind] = {"name": TEXT, "type": TEXT, "position": VECTOR, "size": VECTOR, "normal": VECTOR, "friction": NUMBER}
+
+
 @dataclass(frozen=True)
 class ObstacleSpec(_Located):
     """A static obstacle of the simulation scene."""
@@ -353,6 +459,10 @@ class ObstacleSpec(_Located):
         for key in ("position", "size", "normal"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
         _floats(self, "friction")
+        check_kinds(self, _OBSTACLE_SPEC_KINDS)
+
+
+_TOOL_SPEC_KINDS: dict[str, Kind] = {"frame": TEXT, "type": TEXT, "size": VECTOR, "offset": VECTOR}
 
 
 @dataclass(frozen=True)
@@ -369,6 +479,10 @@ class ToolSpec(_Located):
     def __post_init__(self) -> None:
         for key in ("size", "offset"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
+        check_kinds(self, _TOOL_SPEC_KINDS)
+
+
+_DISTURBANCE_SPEC_KINDS: dict[str, Kind] = {"body": TEXT, "force": VECTOR, "torque": VECTOR, "start": NUMBER, "end": NUMBER}
 
 
 @dataclass(frozen=True)
@@ -387,6 +501,13 @@ class DisturbanceSpec(_Located):
         for key in ("force", "torque"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
         _floats(self, "start", "end")
+        check_kinds(self, _DISTURBANCE_SPEC_KINDS)
+
+
+_SCENE_SPEC_KINDS: dict[str, Kind] = {
+    "initial": _optional(VECTOR), "duration": NUMBER, "timestep": NUMBER, "tool": _optional(_instance(ToolSpec)),
+    "obstacles": _records(ObstacleSpec), "disturbances": _records(DisturbanceSpec),
+}
 
 
 @dataclass(frozen=True)
@@ -405,8 +526,19 @@ class SceneSpec(_Located):
     def __post_init__(self) -> None:
         object.__setattr__(self, "initial", as_vector(self.initial))
         _floats(self, "duration", "timestep")
-        object.__setattr__(self, "obstacles", tuple(self.obstacles))
-        object.__setattr__(self, "disturbances", tuple(self.disturbances))
+        object.__setattr__(self, "obstacles", _tuple(self.obstacles))
+        object.__setattr__(self, "disturbances", _tuple(self.disturbances))
+        check_kinds(self, _SCENE_SPEC_KINDS)
+
+
+_SPEC_KINDS: dict[str, Kind] = {
+    "name": TEXT, "tasks": _records(TaskSpec),
+    "robot": _instance(RobotSpec),
+    "controller": _instance(ControllerSpec),
+    "limits": _instance(LimitsSpec),
+    "scene": _optional(_instance(SceneSpec)),
+    "version": (lambda v: isinstance(v, numbers.Integral) and not isinstance(v, bool), "an integer"),
+}
 
 
 @dataclass(frozen=True)
@@ -425,7 +557,8 @@ class Spec(_Located):
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tasks", tuple(self.tasks))
+        object.__setattr__(self, "tasks", _tuple(self.tasks))
+        check_kinds(self, _SPEC_KINDS)
 
     @property
     def base_dir(self) -> str:
