@@ -162,7 +162,8 @@ class RobotSpec(_Located):
 
 
 _REVERSE_PRIORITY_SPEC_KINDS: dict[str, Kind] = {
-    **dict.fromkeys(("lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer", "joint_buffer"), NUMBER),
+    **dict.fromkeys(("lambda_", "damping", "threshold", "activation_buffer", "deactivation_buffer"), NUMBER),
+    "joint_buffer": _optional(NUMBER),  # None: derived from the acceleration limit
     "blend": BOOLEAN,
 }
 
