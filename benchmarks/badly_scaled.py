@@ -6,9 +6,9 @@ position, orientation, joint and expression tasks, solved at rho in {0, 1e-6, 1e
 as the floor 1e-6) on random states. Per state it records the controller's status and level
 flags, and compares every level's achieved violation with an independent lexicographic
 solve (qpOASES through casadi, the property tests' reference) at the property tests'
-tolerance. It reports the rates of failed levels (status > 0), of levels solved only on a
-retry (+10) or flagged suboptimal (+20), and of levels found above the lexicographic optimum
-("suboptimal, unflagged" counts those that said solved without a flag). Results go to
+tolerance. It reports the rates of failed levels (status > 0; also by the state's largest row
+norm), of levels solved only on a retry (+10) or flagged suboptimal (+20), and of levels
+found above the lexicographic optimum ("unflagged": those that said solved without a flag). Results go to
 ``benchmarks/results/badly_scaled.json``; the machine is named there.
 
 Run it on two commits to compare them (``--out`` to keep both files); the spec generator and
@@ -38,6 +38,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 RESULT = ROOT / "benchmarks" / "results" / "badly_scaled.json"
 RHOS = (0.0, 1e-6, 1e-4)
+#: States are also counted by the largest row norm of their task Jacobians.
+NORM_CLASSES = (("<=1e3", 1e3), ("<=1e4", 1e4), (">1e4", float("inf")))
 FRAMES = ("tool", "link7", "link5", "link4")
 JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 
@@ -97,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     counts = dict(states=0, failed_states=0, levels=0, retried_levels=0, flagged_suboptimal_levels=0,
                   compared_levels=0, above_optimum_levels=0, above_optimum_unflagged_levels=0)
     by_rho = {repr(rho): dict(states=0, failed_states=0) for rho in RHOS}
+    by_row_norm = {label: dict(states=0, failed_states=0) for label, _ in NORM_CLASSES}
     largest_row = 0.0
     started = time.time()
     work = Path(tempfile.mkdtemp(prefix="taskdsl_scaled_"))
@@ -120,15 +123,19 @@ def main(argv: list[str] | None = None) -> int:
                 counts["levels"] += len(flags)
                 counts["retried_levels"] += sum(1 for f in flags if f % 20 > 10)
                 counts["flagged_suboptimal_levels"] += sum(1 for f in flags if f > 20)
+                out = hierarchy.problem(q, q_v, qdot_prev, params)
+                A = np.array(out[0]).reshape(hierarchy.rows, hierarchy.n)
+                row_norm = float(np.max(np.linalg.norm(A, axis=1)))
+                largest_row = max(largest_row, row_norm)
+                size = next(label for label, limit in NORM_CLASSES if row_norm <= limit)
+                by_row_norm[size]["states"] += 1
                 if result.status > 0:
                     counts["failed_states"] += 1
                     by_rho[repr(rho)]["failed_states"] += 1
+                    by_row_norm[size]["failed_states"] += 1
                     continue
-                if result.status != 0:
+                if result.status not in (0, -7):  # -7: solved, the acceleration limit yielded to position/torque
                     continue
-                out = hierarchy.problem(q, q_v, qdot_prev, params)
-                A = np.array(out[0]).reshape(hierarchy.rows, hierarchy.n)
-                largest_row = max(largest_row, float(np.max(np.linalg.norm(A, axis=1))))
                 vel_lower, vel_upper = np.array(out[1]).ravel(), np.array(out[2]).ravel()
                 reference = lexicographic(hierarchy, A, vel_lower, vel_upper, result.joint_velocity_lower,
                                           result.joint_velocity_upper, float(out[8]))
@@ -159,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         "failed_state_rate": counts["failed_states"] / max(counts["states"], 1),
         "above_optimum_rate": counts["above_optimum_levels"] / max(counts["compared_levels"], 1),
         "by_rho": by_rho,
+        "by_largest_row_norm": by_row_norm,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -120,9 +120,9 @@ def compile(  # noqa: A001 - the product's verb
     if not force and _up_to_date(out_dir, digest):
         report(f"up to date: {out_dir}")
         return Controller(out_dir)
-    check_target(out_dir)  # before the long passes: refuse a folder taskdsl may not replace
     report("lower tasks into QP levels")
-    hierarchy = lower(spec, robot, kinematics)
+    hierarchy = lower(spec, robot, kinematics)  # the spec's own errors first
+    check_target(out_dir)  # before the long passes: refuse a folder taskdsl may not replace
     emit_and_build(hierarchy, out_dir, digest, solver, report)
     report(f"done: {out_dir}")
     return Controller(out_dir)
