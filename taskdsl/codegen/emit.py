@@ -125,7 +125,7 @@ def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, librar
             {"name": t.name, "type": t.type, "priority": t.priority, "level": t.level, "offset": t.offset, "dim": t.dim, "rows": list(t.row_names), "weight": t.weight}
             for t in hierarchy.tasks
         ],
-        "status_codes": {"0": "ok", "-1": "non-finite input", "-2": "non-finite task data", "k>0": "QP of level k failed"},
+        "status_codes": {"0": "ok", "-1": "non-finite input", "-2": "non-finite task data", "-3": "non-finite command (the solve overflowed)", "-4": "empty hard bounds (a negative velocity, acceleration or torque limit, or position lower > upper)", "-5": "negative stiffness or gain", "-6": "NULL argument", "-7": "acceleration limit broken to keep the position and torque limits (command kept)", "-8": "command outside the joint safety bounds, clipped to them", "k>0": "QP of level k failed"},
         "example_build": build_command(prefix, "example"),
     }
 

@@ -25,6 +25,9 @@ from taskdsl.runtime.reference import ReferenceSolver
 from tests.conftest import CASCADE_SPECS, SPECS
 
 STATES = 1000
+# Statuses with a solved command: 0, and -7 (the acceleration window given up for the
+# position and torque limits, which random qdot_prev and q near a limit can ask for).
+SOLVED = (0, -7)
 
 
 def tolerance(result, expected, base: float) -> float:
@@ -61,7 +64,7 @@ def test_compiled_cascade_matches_qpoases_reference(spec, compiled):
         assert np.all(np.isfinite(result.qdot_v))
         if expected.status != 0:
             continue
-        if result.status != 0:
+        if result.status not in SOLVED:
             failures += 1
             np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
             continue
@@ -85,7 +88,7 @@ def test_compiled_cascade_matches_ipopt_reference(spec, compiled):
         controller.qdot_prev = qdot_prev.copy()
         result = controller.step(q, q_v, params)
         expected = reference.solve(q, q_v, qdot_prev, params)
-        if result.status or expected.status:
+        if result.status not in SOLVED or expected.status:
             continue
         # Ipopt (interior point, tol 1e-12) is looser than the active-set solvers near active bounds.
         assert np.max(np.abs(result.qdot_v - expected.qdot_v)) <= tolerance(result, expected, 1e-5)

@@ -41,7 +41,7 @@ def assert_defined(result, statuses=(0,)) -> None:
     assert np.all(result.qdot_v <= result.joint_velocity_upper + 1e-9)
     if result.status == -1:
         assert np.all(result.qdot_v == 0.0)
-    elif result.status != 0:
+    elif result.status not in (0, -7, -8):  # -7 and -8 keep the solved command
         np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
 
 
@@ -249,7 +249,8 @@ def test_state_outside_the_joint_windows(case, compiled):
         qdot_prev[:] = 3.0  # far above the 20 deg/s velocity limit
     controller.qdot_prev = qdot_prev
     result = controller.step(q, q_v)
-    assert_defined(result)
+    # Position, torque and velocity win over the acceleration window, and the status says so.
+    assert_defined(result, statuses=(-7,))
     assert np.all(np.abs(result.qdot_v) <= np.radians(20) + 1e-9)
 
 
