@@ -59,3 +59,7 @@ class CompileError(TaskdslError):
 
 class SimulationError(TaskdslError):
     """The simulation could not continue (e.g. it went unstable); the log so far is kept."""
+
+
+class ConcurrentUseError(TaskdslError, RuntimeError):
+    """A compiled Controller was called from a second thread while a call was running."""

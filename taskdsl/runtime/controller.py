@@ -2,17 +2,44 @@
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import functools
 import json
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from taskdsl.errors import TaskdslError
+from taskdsl.errors import ConcurrentUseError, TaskdslError
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+_FLOAT64 = np.dtype(np.float64)
+_REAL_KINDS = "fiu"  # numpy dtype kinds taken as real numbers (not bool, complex, str, object)
+
+
+def checked_array(value, shape: tuple[int, ...], name: str, meaning: str) -> np.ndarray:
+    """``value`` as an array of real numbers of exactly ``shape``, before it crosses into C.
+
+    Raises:
+        ValueError: another shape (no broadcasting), or values that are not real numbers
+            (bools, complex numbers, strings); the message names the expected shape.
+    """
+    if type(value) is np.ndarray and value.shape == shape and value.dtype.kind in _REAL_KINDS:
+        return value  # the common case, kept cheap: step() runs at the control rate
+    expected = f"{name} must be {meaning}: real numbers of shape {shape}"
+    if isinstance(value, (list, tuple)) and any(isinstance(v, (bool, np.bool_)) for v in value):
+        raise ValueError(f"{expected}; got bools")
+    try:
+        array = np.asarray(value)
+    except (ValueError, TypeError) as exc:  # ragged nesting
+        raise ValueError(f"{expected}; got {type(value).__name__} ({exc})") from None
+    if array.dtype.kind not in _REAL_KINDS:
+        raise ValueError(f"{expected}; got {array.dtype} values")
+    if array.shape != shape:
+        raise ValueError(f"{expected}; got shape {array.shape}")
+    return array
 
 
 def _output_struct(n: int, rows: int, levels: int) -> type[ctypes.Structure]:
@@ -205,6 +232,7 @@ class Controller:
         self._calls: list[_Call] = []
         self._call, self._call_once = self._bound_step(self._p), self._bound_step(self._p_once)
         self._params_by_name = {p["name"]: p for p in m["parameters"]}
+        self._busy = threading.Lock()  # held by the one call using the buffers (see _exclusive)
 
     def _bound_step(self, params: np.ndarray):
         """``<prefix>_step_call`` with its argument struct filled once (one pointer per call)."""
@@ -212,6 +240,28 @@ class Controller:
                      params.ctypes.data, self._out_address)
         self._calls.append(call)  # the struct must outlive the partial that points to it
         return functools.partial(self._step_call, ctypes.c_void_p(ctypes.addressof(call)))
+
+    @staticmethod
+    def _concurrent_use() -> ConcurrentUseError:
+        return ConcurrentUseError(
+            "this Controller is in use by another thread; a Controller serves one thread at a time "
+            "(create one per thread: they share nothing)"
+        )
+
+    @contextlib.contextmanager
+    def _exclusive(self):
+        """Holds the controller for one call; raises if another thread is inside one.
+
+        The C workspace, the input buffers and the output struct are shared by every call:
+        two threads stepping one controller at once corrupt both results and the workspace.
+        (``step`` does the same inline: a context manager costs a microsecond.)
+        """
+        if not self._busy.acquire(blocking=False):
+            raise self._concurrent_use()
+        try:
+            yield
+        finally:
+            self._busy.release()
 
     def __del__(self) -> None:
         workspace = getattr(self, "_workspace", None)
@@ -231,8 +281,11 @@ class Controller:
 
     def initial_parameters(self, q0, params=None) -> np.ndarray:
         """``params`` (default: the spec's) with the ``target: initial`` entries taken at q0."""
-        out = np.array(self.default_parameters() if params is None else params, dtype=float)
-        q0 = np.ascontiguousarray(q0, dtype=float)
+        q0 = np.ascontiguousarray(checked_array(q0, (self.n,), "q0", "joint positions (rad)"), dtype=float)
+        if params is None:
+            out = self.default_parameters()
+        else:
+            out = np.array(checked_array(params, self._p.shape, "params", "the runtime parameter vector"), dtype=float)
         self._initial(q0.ctypes.data_as(_DOUBLE_P), out.ctypes.data_as(_DOUBLE_P))
         return out
 
@@ -246,8 +299,11 @@ class Controller:
             raise KeyError(f"unknown parameter '{name}'; available: {', '.join(self._params_by_name)}")
         p = self._params_by_name[name]
         size = p["shape"][0] * p["shape"][1]
-        value = np.asarray(value, dtype=float)
         shape = tuple(p["shape"])
+        value = np.asarray(value)
+        if value.dtype.kind not in _REAL_KINDS:
+            raise ValueError(f"parameter '{name}' takes real numbers (shape {shape}, or a scalar); got {value.dtype} values")
+        value = value.astype(float)
         # A vector or matrix of the block's size is taken as it is (matrices column-major in
         # p); anything else, a scalar in particular, is broadcast to the block's shape.
         if value.size == size and value.ndim <= 1:
@@ -255,8 +311,12 @@ class Controller:
         elif value.shape == shape:
             block = value.reshape(-1, order="F")
         else:
-            block = np.broadcast_to(value, shape).reshape(-1, order="F")
-        self.params[p["offset"]: p["offset"] + size] = block
+            try:
+                block = np.broadcast_to(value, shape).reshape(-1, order="F")
+            except ValueError:
+                raise ValueError(f"parameter '{name}' takes shape {shape} ({size} values, or one broadcast to it); got shape {value.shape}") from None
+        with self._exclusive():
+            self.params[p["offset"]: p["offset"] + size] = block
 
     @property
     def params(self) -> np.ndarray:
@@ -265,7 +325,9 @@ class Controller:
 
     @params.setter
     def params(self, value) -> None:
-        self._p[:] = value
+        value = checked_array(value, self._p.shape, "params", "the runtime parameter vector")
+        with self._exclusive():
+            self._p[:] = value
 
     @property
     def qdot_prev(self) -> np.ndarray:
@@ -274,12 +336,16 @@ class Controller:
 
     @qdot_prev.setter
     def qdot_prev(self, value) -> None:
-        self._qdot[:] = value
+        value = checked_array(value, self._qdot.shape, "qdot_prev", "joint velocities (rad/s)")
+        with self._exclusive():
+            self._qdot[:] = value
 
     def reset(self, q0) -> None:
         """Starts a run at q = q_v = q0: initial targets resolved, previous velocity zero."""
-        self._p[:] = self.initial_parameters(q0, self._p)
-        self._qdot[:] = 0.0
+        params = self.initial_parameters(q0, self._p)
+        with self._exclusive():
+            self._p[:] = params
+            self._qdot[:] = 0.0
 
     # -- the step ---------------------------------------------------------------------
     @property
@@ -297,12 +363,31 @@ class Controller:
         )
 
     def step(self, q, q_v, params=None) -> StepResult:
-        """One control step from measured q and virtual q_v (params: default ``self.params``)."""
-        self._q[:] = q
-        self._q_v[:] = q_v
-        if params is None:
-            self._call()
-        else:
-            self._p_once[:] = params
-            self._call_once()
-        return StepResult(self._layout, self._out_words.copy())
+        """One control step from measured q and virtual q_v (params: default ``self.params``).
+
+        Raises:
+            ValueError: q or q_v is not ``n`` real numbers, or params not ``parameter_count``.
+            ConcurrentUseError: another thread is inside a call of this controller.
+        """
+        shape = self._q.shape
+        # checked_array's fast path inline (a call costs more than the test): float64 arrays
+        # of the right shape pass; anything else gets the full check.
+        if type(q) is not np.ndarray or q.shape != shape or q.dtype is not _FLOAT64:
+            q = checked_array(q, shape, "q", "measured joint positions (rad)")
+        if type(q_v) is not np.ndarray or q_v.shape != shape or q_v.dtype is not _FLOAT64:
+            q_v = checked_array(q_v, shape, "q_v", "virtual joint set points (rad)")
+        if params is not None:
+            params = checked_array(params, self._p.shape, "params", "the runtime parameter vector")
+        if not self._busy.acquire(False):  # non-blocking (positional: the keyword costs 85 ns)
+            raise self._concurrent_use()
+        try:
+            self._q[:] = q
+            self._q_v[:] = q_v
+            if params is None:
+                self._call()
+            else:
+                self._p_once[:] = params
+                self._call_once()
+            return StepResult(self._layout, self._out_words.copy())
+        finally:
+            self._busy.release()
