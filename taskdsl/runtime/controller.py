@@ -182,7 +182,8 @@ class Controller:
 
     The controller keeps the previous qdot_v (for the acceleration limit) and the current
     runtime parameter vector ``params`` (defaults from the spec; ``reset`` fills the
-    ``target: initial`` entries).
+    ``target: initial`` entries). It serves one thread at a time: a call while another
+    thread's call runs raises :class:`~taskdsl.errors.ConcurrentUseError`.
     """
 
     def __init__(self, folder: str | Path) -> None:

@@ -107,7 +107,7 @@ def kinematic_run(controller, q0: np.ndarray, seconds: float) -> dict[str, float
     q = q0.copy()
     for _ in range(int(round(seconds * controller.rate))):
         result = controller.step(q, q)
-        assert result.ok
+        assert result.status in (0, -7)  # -7: landing on a position limit brakes up to 12.5 % harder than a_max
         q = q + controller.period * result.qdot_v
     return {name: float(np.linalg.norm(value.value - value.lower)) for name, value in result.tasks.items()}
 

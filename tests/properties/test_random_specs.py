@@ -390,7 +390,8 @@ def check_spec_properties(spec: Spec, seed: int) -> None:
             result = controller.step(q, q_v, params)
             # 2. finite
             assert np.all(np.isfinite(result.qdot_v)), result.status
-            assert result.status >= 0, f"status {result.status} for finite inputs of a smooth spec"
+            # (-7: the windows conflict and position and torque win: a solved command)
+            assert result.status >= 0 or result.status == -7, f"status {result.status} for finite inputs of a smooth spec"
             out = hierarchy.problem(q, q_v, qdot_prev, params)
             # 3. joint safety bounds
             check_joint_bounds(controller, q, q_v, qdot_prev, params, result, np.array(out[3]).ravel(), np.array(out[4]).ravel())

@@ -14,6 +14,12 @@ steps whose qdot_v is not finite (with status 0 apart), steps with any non-finit
 steps that said "ok" (status 0) although qdot_v left the joint safety bounds or the
 acceleration window |qdot_v - qdot_prev| <= a_max T, steps whose qdot_v left the returned
 joint bounds at all, and failed steps whose qdot_v is not the documented fallback.
+
+Measured with seed 0, 40 000 steps per strategy (2026-12-16): before the shared post-check
+(_step_guard.c.j2) hqp returned NaN with status 0 on 70 steps, ghc on 5 (cascade and
+reverse_priority 0), and status 0 came with qdot_v outside the acceleration window on 9475
+(cascade), 9473 (hqp), 15167 (ghc) and 22266 (reverse_priority) steps; after it, every count
+is 0 (those steps say -7, or -4/-5 where the fuzz made a limit or gain negative).
 """
 
 from __future__ import annotations
