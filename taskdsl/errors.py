@@ -91,6 +91,10 @@ class SimulationUnstable(SimulationError):
     exit_meaning = "the simulation went unstable or the controller returned a non-finite velocity; the partial log is written"
 
 
+class ConcurrentUseError(TaskdslError, RuntimeError):
+    """A compiled Controller was called from a second thread while a call was running."""
+
+
 class InternalError(TaskdslError):
     """Not raised: the class of every unexpected exception (a bug), for its exit status."""
 
