@@ -41,7 +41,8 @@ def assert_defined(result, statuses=(0,)) -> None:
     assert np.all(result.qdot_v <= result.joint_velocity_upper + 1e-9)
     if result.status == -1:
         assert np.all(result.qdot_v == 0.0)
-    elif result.status in (-2, 1):  # a failed first level: nothing to keep from levels above
+    elif result.status == 1 or result.status in (-2, -3, -4, -5, -6):  # the fallback: zero clipped (-7, -8 keep
+        # the solved command; a failed level k > 1 of the cascade, the answer of the levels above)
         np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
 
 
@@ -249,7 +250,8 @@ def test_state_outside_the_joint_windows(case, compiled):
         qdot_prev[:] = 3.0  # far above the 20 deg/s velocity limit
     controller.qdot_prev = qdot_prev
     result = controller.step(q, q_v)
-    assert_defined(result)
+    # Position, torque and velocity win over the acceleration window, and the status says so.
+    assert_defined(result, statuses=(-7,))
     assert np.all(np.abs(result.qdot_v) <= np.radians(20) + 1e-9)
 
 
