@@ -73,6 +73,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from taskdsl import pipeline  # noqa: E402
+from taskdsl.sim.log import WINDOW_STEPS  # noqa: E402
 from taskdsl.sim.run import simulate  # noqa: E402
 from taskdsl.spec.types import DisturbanceSpec  # noqa: E402
 
@@ -85,10 +86,10 @@ CONTACT = 8.0  # s of each cycle with the target inside the wall
 CONTACT_TARGET = (0.8, 0.0, 0.3)  # m, the spec's reach target (inside the wall)
 RELEASE_TARGET = (0.52, 0.1, 0.45)  # m, 0.13 m in front of the wall face (x = 0.65 m)
 RELEASE_FORCE_MIN = -1000.0  # N: the force window while released (no contact required)
-# Resident memory growth allowed per step: the log is mapped up front, so this is margin
-# for the allocator; anything kept per step would exceed it.
+# Resident memory growth allowed per step once settled: the log streams to disk a window at a
+# time, so this is margin for the allocator; anything kept per step would exceed it.
 RSS_BYTES_PER_STEP_LIMIT = 128
-PYTHON_HEAP_GROWTH_LIMIT_KB = 256  # tracemalloc: objects and arrays allocated after the first 10 %
+PYTHON_HEAP_GROWTH_LIMIT_KB = 256  # tracemalloc: objects and arrays allocated once the run has settled
 SAMPLE_EVERY = 1.0  # s of simulated time between RSS samples
 SHORT_RUN = 10.0  # s: the reference run of --memory
 LONG_RUN = 3600.0  # s: the long run of --memory
@@ -212,9 +213,13 @@ def check_log(log, stiffness: np.ndarray, limits: dict, period: float) -> dict:
 
 
 def memory_figures(rss: list[tuple[float, int]], heap: list[tuple[float, int]], duration: float, rate: float) -> dict:
-    """Growth of the resident set and of the Python heap after the first 10 % of the run."""
+    """Growth of the resident set and of the Python heap after the first 10 % of the run, or
+    after the log's first window is written if that comes later (its buffers are allocated
+    once, then reused: a 20 s run would otherwise count them as growth)."""
+    settle = max(0.1 * duration, (WINDOW_STEPS + 1) / rate + 1.0)
+
     def growth(samples):
-        settled = [(t, kb) for t, kb in samples if t >= 0.1 * duration]
+        settled = [(t, kb) for t, kb in samples if t >= settle]
         return (settled[-1][1] - settled[0][1], settled[-1][0] - settled[0][0]) if len(settled) >= 2 else (0, 0.0)
 
     rss_kb_grown, span = growth(rss)
@@ -273,7 +278,7 @@ def contact_figures(log, force_min: float, force_max: float) -> dict:
 def table2_contact_cycles(duration: float, build: Path = BUILD, out_dir: Path | None = None) -> dict:
     spec = pipeline.load(SPECS / "table2_point_to_point.yaml")
     force = spec.tasks[0]
-    figures, log = _run(spec, contact_schedule(force.min[0]), duration, build / "table2", out_dir)
+    figures, log = _run(spec, contact_schedule(force.min[0]), duration, build / "table2", out_dir or build / "table2_log")
     contact = contact_figures(log, force.min[0], force.max[0])
     figures["checks"]["pressed_in_every_contact_phase"] = contact.pop("pressed_in_every_contact_phase")
     figures["checks"]["released_in_every_release_phase"] = contact.pop("released_in_every_release_phase")
@@ -285,7 +290,7 @@ def cup_holding_pushes(duration: float, seed: int = 7, build: Path = BUILD, out_
     spec = pipeline.load(SPECS / "table3_cup_holding.yaml")
     pushes = random_pushes(duration, seed)
     spec = dataclasses.replace(spec, scene=dataclasses.replace(spec.scene, disturbances=pushes, duration=duration))
-    figures, _ = _run(spec, None, duration, build / "table3", out_dir)
+    figures, _ = _run(spec, None, duration, build / "table3", out_dir or build / "table3_log")
     figures["pushes"] = len(pushes)
     figures["push_seed"] = seed
     return figures

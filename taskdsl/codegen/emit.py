@@ -74,12 +74,16 @@ def canonical(value) -> object:
 
 
 def sources_digest() -> str:
-    """Digest of everything in codegen/ that shapes the output (templates, DAQP)."""
+    """Digest of everything that shapes the output: codegen/ (templates, DAQP) and taskdsl's
+    own Python modules (the lowering and the bounds live there: an edited or upgraded
+    taskdsl of the same version must not reuse an old build)."""
     digest = hashlib.sha256()
-    root = codegen_dir()
-    for path in sorted([*(root / "templates").glob("*"), *(root / "third_party" / "daqp").rglob("*")]):
+    codegen, package = codegen_dir(), Path(__file__).resolve().parent.parent
+    inputs = [(codegen, path) for path in [*(codegen / "templates").glob("*"), *(codegen / "third_party" / "daqp").rglob("*")]]
+    inputs += [(package, path) for path in package.rglob("*.py")]
+    for base, path in sorted(inputs):
         if path.is_file():
-            digest.update(str(path.relative_to(root)).encode())
+            digest.update(str(path.relative_to(base)).encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()
 

@@ -248,12 +248,15 @@ def _load_robot_into_scene(robot, robot_loc: Location | None) -> mujoco.MjSpec:
     check_user_file(urdf, what="robot file", limit=MAX_URDF_BYTES, loc=robot_loc)
     try:
         robot_spec = mujoco.MjSpec.from_file(str(urdf))
+    except ValueError as exc:
+        raise SpecError(f"MuJoCo cannot read the robot file {urdf}: {exc}", robot_loc) from exc
+    _check_mesh_files(robot_spec, robot_loc)  # before anything reads them (compile does)
+    try:
         # Compiled alone first, so that what is wrong in the robot file (a missing mesh) is
         # reported at the spec's robot, not at its scene.
         robot_spec.compile()
     except ValueError as exc:
         raise SpecError(f"MuJoCo cannot read the robot file {urdf}: {exc}", robot_loc) from exc
-    _check_mesh_files(robot_spec, robot_loc)
     scene = mujoco.MjSpec.from_file(str(static))
     root = robot_spec.worldbody.first_body()
     if root is None:

@@ -42,7 +42,9 @@ EXTREMES = np.array([1e300, -1e300, 1e308, -1e308, DBL_MAX, -DBL_MAX, 1e150, -1e
 # Violations smaller than this (relative) are round-off of the solvers, not broken limits.
 LIMIT_TOLERANCE = 1e-6
 # Statuses whose qdot_v is the solved command (ok, acceleration limit broken, clipped); every
-# other status promises the fallback, zero clipped to the joint safety bounds.
+# other status promises the fallback, zero clipped to the joint safety bounds, except a failed
+# level k > 1 of the cascade, which returns the answer of the levels above (checked to lie
+# inside the joint bounds like every command).
 KEEPS_COMMAND = (0, -7, -8)
 COUNTS = ("nan_qdot", "nan_qdot_status_0", "nonfinite_output", "ok_outside_joint_bounds",
           "ok_outside_acceleration_window", "outside_joint_bounds", "not_the_fallback")
@@ -116,7 +118,8 @@ def fuzz(controller, q0: np.ndarray, steps: int, seed: int = 0) -> dict:
         counts["nonfinite_output"] += not np.all(np.isfinite(doubles))
         lower, upper = result.joint_velocity_lower, result.joint_velocity_upper
         counts["outside_joint_bounds"] += bool(np.any(qdot < lower) or np.any(qdot > upper))
-        if result.status not in KEEPS_COMMAND:
+        levels_above = result.status > 1 and controller.manifest["strategy"] == "cascade"
+        if result.status not in KEEPS_COMMAND and not levels_above:
             counts["not_the_fallback"] += not np.array_equal(qdot, np.clip(0.0, lower, upper))
         if result.status == 0 and np.all(np.isfinite(qdot)):
             slack = LIMIT_TOLERANCE * np.maximum(1.0, np.maximum(np.abs(lower), np.abs(upper)))

@@ -51,22 +51,27 @@ NOT_REAL = {
 }
 
 
+def feed(controller, where: str, value) -> None:
+    """Hand ``value`` to the controller as the joint vector ``where`` names."""
+    good = np.full(controller.n, 0.3)
+    if where == "q":
+        controller.step(value, good)
+    elif where == "q_v":
+        controller.step(good, value)
+    elif where == "qdot_prev":
+        controller.qdot_prev = value
+    elif where == "reset":
+        controller.reset(value)
+    else:
+        controller.initial_parameters(value)
+
+
 @pytest.mark.parametrize("value", list(WRONG_VECTORS.values()), ids=list(WRONG_VECTORS))
 @pytest.mark.parametrize("where", ["q", "q_v", "qdot_prev", "reset", "initial_parameters"])
 def test_joint_vectors_of_another_shape_are_refused(controller, where, value):
     before = state(controller)
-    good = np.full(controller.n, 0.3)
     with pytest.raises(ValueError, match=r"shape \(7,\)"):
-        if where == "q":
-            controller.step(value, good)
-        elif where == "q_v":
-            controller.step(good, value)
-        elif where == "qdot_prev":
-            controller.qdot_prev = value
-        elif where == "reset":
-            controller.reset(value)
-        else:
-            controller.initial_parameters(value)
+        feed(controller, where, value)
     assert_unchanged(controller, before)
 
 
@@ -74,16 +79,8 @@ def test_joint_vectors_of_another_shape_are_refused(controller, where, value):
 @pytest.mark.parametrize("where", ["q", "q_v", "qdot_prev", "reset"])
 def test_values_that_are_not_real_numbers_are_refused(controller, where, value):
     before = state(controller)
-    good = np.full(controller.n, 0.3)
     with pytest.raises(ValueError, match=r"real numbers of shape \(7,\)"):
-        if where == "q":
-            controller.step(value, good)
-        elif where == "q_v":
-            controller.step(good, value)
-        elif where == "qdot_prev":
-            controller.qdot_prev = value
-        else:
-            controller.reset(value)
+        feed(controller, where, value)
     assert_unchanged(controller, before)
 
 
