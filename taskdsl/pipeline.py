@@ -60,16 +60,19 @@ def lower(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy
     return lower_hierarchy(spec, robot, kinematics)
 
 
-def emit_and_build(hierarchy: Hierarchy, out_dir: Path, digest: str, solver: str, progress: Progress) -> Path:
-    """Passes 4-5: C sources rendered into a scratch folder, built, then swapped into place.
+def emit_and_build(hierarchy: Hierarchy, out_dir: Path, digest: str, solver: str, progress: Progress) -> Controller:
+    """Passes 4-5: C sources rendered into a scratch folder, built, loaded, then swapped into place.
 
     ``out_dir`` keeps its old content until the new build is complete, and is replaced only
     if it is new, empty or a previous taskdsl controller (:mod:`taskdsl.outdir`). The
     library's name carries the digest, so a process that loaded an earlier build of the
-    same spec name loads this one as itself (ctypes never unloads a library).
+    same spec name loads this one as itself (ctypes never unloads a library). It is loaded
+    from the scratch folder, before the swap: a concurrent compile into the same folder may
+    replace it right after, and this call still returns its own build.
     """
     prefix = c_prefix(hierarchy.name)
     library = f"lib{prefix}-{digest[:16]}.so"
+    built: list[Controller] = []
 
     def fill(scratch: Path) -> None:
         progress(f"emit C sources ({hierarchy.rows} task rows in {len(hierarchy.levels)} levels)")
@@ -77,8 +80,11 @@ def emit_and_build(hierarchy: Hierarchy, out_dir: Path, digest: str, solver: str
         progress("build the shared library")
         build_library(scratch, prefix, library)
         seal_manifest(scratch, library)
+        built.append(Controller(scratch))
 
-    return replace_folder(out_dir, fill, progress)
+    replace_folder(out_dir, fill, progress)
+    built[0].folder = out_dir  # where its files are now
+    return built[0]
 
 
 def _up_to_date(out_dir: Path, digest: str) -> bool:
@@ -123,9 +129,9 @@ def compile(  # noqa: A001 - the product's verb
     report("lower tasks into QP levels")
     hierarchy = lower(spec, robot, kinematics)  # the spec's own errors first
     check_target(out_dir)  # before the long passes: refuse a folder taskdsl may not replace
-    emit_and_build(hierarchy, out_dir, digest, solver, report)
+    controller = emit_and_build(hierarchy, out_dir, digest, solver, report)
     report(f"done: {out_dir}")
-    return Controller(out_dir)
+    return controller
 
 
 # -- validate / inspect --------------------------------------------------------------
