@@ -16,7 +16,7 @@ from taskdsl.errors import Diagnostic, SpecError, TaskdslError
 from taskdsl.levels import Hierarchy, lower_hierarchy
 from taskdsl.model import Robot, SymbolicKinematics, load_robot, symbolic_kinematics
 from taskdsl.model.scene_check import scene_robot_diagnostics
-from taskdsl.outdir import check_target, damaged_library, read_manifest, replace_folder
+from taskdsl.outdir import damaged_library, read_manifest, replace_folder
 from taskdsl.runtime import Controller
 from taskdsl.spec import Spec, check_spec, load_spec
 from taskdsl.spec.types import SOLVERS
@@ -127,8 +127,7 @@ def compile(  # noqa: A001 - the product's verb
         report(f"up to date: {out_dir}")
         return Controller(out_dir)
     report("lower tasks into QP levels")
-    hierarchy = lower(spec, robot, kinematics)  # the spec's own errors first
-    check_target(out_dir)  # before the long passes: refuse a folder taskdsl may not replace
+    hierarchy = lower(spec, robot, kinematics)  # the spec's errors before the folder's (replace_folder checks it)
     controller = emit_and_build(hierarchy, out_dir, digest, solver, report)
     report(f"done: {out_dir}")
     return controller

@@ -111,6 +111,21 @@ def build_command(prefix: str, output: str) -> str:
     return f"cc -O3 -o {output} example_main.c {prefix}.c {prefix}_problem.c daqp/src/*.c -Idaqp/include -lm"
 
 
+#: The step's status codes: (name of the header's ``<PREFIX>_<NAME>`` macro, value, meaning in
+#: the manifest). One table for the header and the manifest; k > 0 (level k failed) apart.
+STATUS_CODES: tuple[tuple[str, int, str], ...] = (
+    ("OK", 0, "ok"),
+    ("NONFINITE_INPUT", -1, "non-finite input"),
+    ("NONFINITE_TASK_DATA", -2, "non-finite task data"),
+    ("NONFINITE_COMMAND", -3, "non-finite command (the solve overflowed)"),
+    ("INVALID_LIMITS", -4, "empty hard bounds (a negative velocity, acceleration or torque limit, or position lower > upper)"),
+    ("NEGATIVE_GAIN", -5, "negative stiffness or gain"),
+    ("NULL_ARGUMENT", -6, "NULL argument"),
+    ("ACCELERATION_LIMIT_BROKEN", -7, "acceleration limit broken to keep the position and torque limits (command kept)"),
+    ("CLIPPED_TO_JOINT_BOUNDS", -8, "command outside the joint safety bounds, clipped to them"),
+)
+
+
 def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, library: str) -> dict:
     """The machine-readable description of the generated controller."""
     return {
@@ -157,7 +172,7 @@ def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, librar
             {"name": t.name, "type": t.type, "priority": t.priority, "level": t.level, "offset": t.offset, "dim": t.dim, "rows": list(t.row_names), "weight": t.weight}
             for t in hierarchy.tasks
         ],
-        "status_codes": {"0": "ok", "-1": "non-finite input", "-2": "non-finite task data", "-3": "non-finite command (the solve overflowed)", "-4": "empty hard bounds (a negative velocity, acceleration or torque limit, or position lower > upper)", "-5": "negative stiffness or gain", "-6": "NULL argument", "-7": "acceleration limit broken to keep the position and torque limits (command kept)", "-8": "command outside the joint safety bounds, clipped to them", "k>0": "QP of level k failed"},
+        "status_codes": {**{str(value): meaning for _, value, meaning in STATUS_CODES}, "k>0": "QP of level k failed"},
         "example_build": build_command(prefix, "example"),
     }
 
@@ -180,9 +195,11 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         path.write_text(f"/* {stamp} */\n" + path.read_text())
 
     weights = [w for level in hierarchy.levels for w in level.weights]
+    offsets = {p.name: p.offset for p in hierarchy.parameters.parameters}
     context = {
         "stamp": stamp,
         "digest": digest,
+        "status_codes": STATUS_CODES,
         "prefix": prefix,
         "strategy": hierarchy.strategy.name,
         "n": hierarchy.n,
@@ -206,7 +223,10 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "build_command": build_command(prefix, "example"),
         # -- strategy-specific context (strategies' templates read these; add keys here) --
         # name -> offset of every runtime parameter block in p (reverse_priority: its buffers).
-        "parameter_offsets": {p.name: p.offset for p in hierarchy.parameters.parameters},
+        "parameter_offsets": offsets,
+        # Offsets in p of the diagonal entries of every task's gain matrix (the guard checks >= 0).
+        "gain_diagonal": [offsets[f"{t.name}.gain"] + i * (t.dim + 1) for t in hierarchy.tasks
+                          if f"{t.name}.gain" in offsets for i in range(t.dim)],
     }
     environment = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(codegen_dir() / "templates")),

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from taskdsl.codegen.build import compiler, run_compiler
-from taskdsl.errors import SimulationError, SimulationUnstable, ToolchainError
+from taskdsl.errors import SimulationUnstable, ToolchainError
 from taskdsl.resources import build_once, cache_dir, sim_dir
 from taskdsl.runtime import Controller
 

@@ -28,7 +28,6 @@ activated as Flacco & De Luca's), checked against the cascade and against the re
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pytest
