@@ -214,9 +214,10 @@ def check_log(log, stiffness: np.ndarray, limits: dict, period: float) -> dict:
 
 def memory_figures(rss: list[tuple[float, int]], heap: list[tuple[float, int]], duration: float, rate: float) -> dict:
     """Growth of the resident set and of the Python heap after the first 10 % of the run, or
-    after the log's first window is written if that comes later (its buffers are allocated
-    once, then reused: a 20 s run would otherwise count them as growth)."""
-    settle = max(0.1 * duration, (WINDOW_STEPS + 1) / rate + 1.0)
+    after the log's second window is written if that comes later (the windows' buffers are
+    allocated and the allocator settles over the first two, then they are reused: a 20 s run
+    would otherwise count that as growth, as one fresh-venv CI run did)."""
+    settle = max(0.1 * duration, (2 * WINDOW_STEPS + 1) / rate + 1.0)
 
     def growth(samples):
         settled = [(t, kb) for t, kb in samples if t >= settle]

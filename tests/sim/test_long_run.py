@@ -4,7 +4,7 @@ Table II with contact and release every 12 s (the reach target moved into and ou
 wall through the runtime parameters), and Table III with random pushes: completed, no NaN,
 q_v inside the position limits, |qdot_v| within the velocity limit, the static torque
 K (q_v - q) within the torque limit (by at most one step at the velocity limit), status 0 on
-every step, and memory flat once settled (after the first 10 % or the log's first window:
+every step, and memory flat once settled (after the first 10 % or the log's second window:
 Python heap under tracemalloc, resident set per step; see the benchmark's docstring for the
 exact checks); the logs stream to disk, as `taskdsl sim` writes them. About 15 s here,
 compilation included.
