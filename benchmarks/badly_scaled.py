@@ -51,25 +51,41 @@ def random_spec(rng: np.random.Generator, index: int):
     tasks = []
     count = int(rng.integers(2, 6))
     for i in range(count):
-        kind = "wrench" if i == 0 else str(rng.choice(
-            ["wrench", "joint_torque", "position", "orientation", "joint_position", "expression"]))
+        kind = (
+            "wrench"
+            if i == 0
+            else str(rng.choice(["wrench", "joint_torque", "position", "orientation", "joint_position", "expression"]))
+        )
         priority = int(rng.integers(1, 4))
         weight = float(rng.choice([1.0, 10.0, 0.1]))
         equality = bool(rng.random() < 0.6)
-        common = dict(name=f"t{i}_{kind}", type=kind, priority=priority, weight=weight, gain=float(rng.uniform(0.5, 20)))
+        common = dict(
+            name=f"t{i}_{kind}", type=kind, priority=priority, weight=weight, gain=float(rng.uniform(0.5, 20))
+        )
         if kind == "wrench":
-            rows = tuple(sorted(rng.choice(["fx", "fy", "fz", "tx", "ty", "tz"], size=int(rng.integers(1, 7)), replace=False),
-                                key=["fx", "fy", "fz", "tx", "ty", "tz"].index))
+            rows = tuple(
+                sorted(
+                    rng.choice(["fx", "fy", "fz", "tx", "ty", "tz"], size=int(rng.integers(1, 7)), replace=False),
+                    key=["fx", "fy", "fz", "tx", "ty", "tz"].index,
+                )
+            )
             frame = str(rng.choice(FRAMES))
-            bounds = dict(target="initial") if equality else dict(min=(float(rng.uniform(-15, 0)),), max=(float(rng.uniform(0, 15)),))
+            bounds = (
+                dict(target="initial")
+                if equality
+                else dict(min=(float(rng.uniform(-15, 0)),), max=(float(rng.uniform(0, 15)),))
+            )
             tasks.append(TaskSpec(frame=frame, subspace=rows, **bounds, **common))
         elif kind == "joint_torque":
             bounds = dict(target=(0.0,)) if equality else dict(min=(-5.0,), max=(5.0,))
             tasks.append(TaskSpec(**bounds, **common))
         elif kind == "position":
             frame = str(rng.choice(FRAMES))
-            bounds = (dict(target=tuple(float(v) for v in rng.uniform(-0.5, 0.8, 3))) if equality
-                      else dict(min=(-0.3, -0.3, 0.2), max=(0.6, 0.6, 0.9)))
+            bounds = (
+                dict(target=tuple(float(v) for v in rng.uniform(-0.5, 0.8, 3)))
+                if equality
+                else dict(min=(-0.3, -0.3, 0.2), max=(0.6, 0.6, 0.9))
+            )
             tasks.append(TaskSpec(frame=frame, **bounds, **common))
         elif kind == "orientation":
             tasks.append(TaskSpec(frame="tool", target="initial", **common))
@@ -78,8 +94,9 @@ def random_spec(rng: np.random.Generator, index: int):
             tasks.append(TaskSpec(subspace=(str(rng.choice(JOINTS)),), **bounds, **common))
         else:
             tasks.append(TaskSpec(expr="atan2(position(tool).y, position(tool).x + 3)", target=(0.3,), **common))
-    controller = ControllerSpec(rate=float(rng.choice([500.0, 1000.0])), stiffness=(float(rng.uniform(200, 500)),),
-                                regularization=0.0)
+    controller = ControllerSpec(
+        rate=float(rng.choice([500.0, 1000.0])), stiffness=(float(rng.uniform(200, 500)),), regularization=0.0
+    )
     limits = LimitsSpec(velocity=(float(rng.uniform(0.3, 2.0)),))
     return Spec(name=f"scaled{index}", tasks=tuple(tasks), controller=controller, limits=limits)
 
@@ -96,8 +113,16 @@ def main(argv: list[str] | None = None) -> int:
     from tests.properties.test_random_specs import lexicographic, priority_tolerance, random_state, violation
 
     rng = np.random.default_rng(args.seed)
-    counts = dict(states=0, failed_states=0, levels=0, retried_levels=0, flagged_suboptimal_levels=0,
-                  compared_levels=0, above_optimum_levels=0, above_optimum_unflagged_levels=0)
+    counts = dict(
+        states=0,
+        failed_states=0,
+        levels=0,
+        retried_levels=0,
+        flagged_suboptimal_levels=0,
+        compared_levels=0,
+        above_optimum_levels=0,
+        above_optimum_unflagged_levels=0,
+    )
     by_rho = {repr(rho): dict(states=0, failed_states=0) for rho in RHOS}
     by_row_norm = {label: dict(states=0, failed_states=0) for label, _ in NORM_CLASSES}
     largest_row = 0.0
@@ -137,12 +162,19 @@ def main(argv: list[str] | None = None) -> int:
                 if result.status not in (0, -7):  # -7: solved, the acceleration limit yielded to position/torque
                     continue
                 vel_lower, vel_upper = np.array(out[1]).ravel(), np.array(out[2]).ravel()
-                reference = lexicographic(hierarchy, A, vel_lower, vel_upper, result.joint_velocity_lower,
-                                          result.joint_velocity_upper, float(out[8]))
+                reference = lexicographic(
+                    hierarchy,
+                    A,
+                    vel_lower,
+                    vel_upper,
+                    result.joint_velocity_lower,
+                    result.joint_velocity_upper,
+                    float(out[8]),
+                )
                 if not reference.ok:
                     continue
                 retried = any(f > 10 for f in flags)
-                for level, flag, achieved_ref in zip(hierarchy.levels, flags, reference.violations):
+                for level, flag, achieved_ref in zip(hierarchy.levels, flags, reference.violations, strict=False):
                     rows = slice(level.offset, level.offset + level.dim)
                     s = violation(A[rows], result.qdot_v, vel_lower[rows], vel_upper[rows])
                     achieved = float(np.sqrt(np.sum(np.asarray(level.weights) * s**2)))
@@ -156,13 +188,26 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         shutil.rmtree(work, ignore_errors=True)
 
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                if line.startswith("model name")), platform.processor())
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    cpu = next(
+        (
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        ),
+        platform.processor(),
+    )
     result = {
         "what": "cascade on random badly scaled LWR specs (rho in {0, 1e-6, 1e-4}, rows of large norm)",
-        "commit": commit, "machine": f"{cpu}, {os.cpu_count()} cores", "seconds": round(time.time() - started, 1),
-        "specs": args.specs, "seed": args.seed, "largest_row_norm": largest_row, **counts,
+        "commit": commit,
+        "machine": f"{cpu}, {os.cpu_count()} cores",
+        "seconds": round(time.time() - started, 1),
+        "specs": args.specs,
+        "seed": args.seed,
+        "largest_row_norm": largest_row,
+        **counts,
         "failed_state_rate": counts["failed_states"] / max(counts["states"], 1),
         "above_optimum_rate": counts["above_optimum_levels"] / max(counts["compared_levels"], 1),
         "by_rho": by_rho,

@@ -165,8 +165,15 @@ def random_pushes(duration: float, seed: int) -> tuple[DisturbanceSpec, ...]:
         magnitude = rng.uniform(8.0, 25.0)
         vertical = rng.uniform(-0.3, 0.3)
         force = magnitude * np.array([np.cos(angle), np.sin(angle), vertical]) / np.sqrt(1 + vertical**2)
-        pushes.append(DisturbanceSpec(body="link7", force=tuple(float(v) for v in force), torque=(0.0, 0.0, 0.0),
-                                      start=round(t, 3), end=round(t + length, 3)))
+        pushes.append(
+            DisturbanceSpec(
+                body="link7",
+                force=tuple(float(v) for v in force),
+                torque=(0.0, 0.0, 0.0),
+                start=round(t, 3),
+                end=round(t + length, 3),
+            )
+        )
         t += length + float(rng.uniform(0.5, 3.0))
     return tuple(pushes)
 
@@ -253,8 +260,14 @@ def _run(spec, schedule, duration: float, build: Path, out_dir: Path | None) -> 
     figures.update(memory_figures(wrapped.rss, wrapped.heap, duration, controller.rate))
     figures["checks"]["rss_flat"] = figures.pop("rss_flat")
     figures["checks"]["python_heap_flat"] = figures.pop("python_heap_flat")
-    figures.update({"duration_s": duration, "wall_time_s": round(wall, 2), "realtime_factor": round(duration / wall, 2),
-                    "note": "wall time under tracemalloc, about 3x slower than an untraced run"})
+    figures.update(
+        {
+            "duration_s": duration,
+            "wall_time_s": round(wall, 2),
+            "realtime_factor": round(duration / wall, 2),
+            "note": "wall time under tracemalloc, about 3x slower than an untraced run",
+        }
+    )
     return figures, result.log
 
 
@@ -267,11 +280,17 @@ def contact_figures(log, force_min: float, force_max: float) -> dict:
         release_end = (t >= start + CYCLE - 1.0) & (t < start + CYCLE)
         if not contact_end.any():
             break
-        cycle = {"start_s": float(start), "fx_end_of_contact_N": [round(float(np.min(fx[contact_end])), 3), round(float(np.max(fx[contact_end])), 3)]}
+        cycle = {
+            "start_s": float(start),
+            "fx_end_of_contact_N": [round(float(np.min(fx[contact_end])), 3), round(float(np.max(fx[contact_end])), 3)],
+        }
         if release_end.any() and t[-1] >= start + CYCLE - 0.01:
             cycle["max_abs_fx_end_of_release_N"] = round(float(np.max(np.abs(fx[release_end]))), 3)
         cycles.append(cycle)
-    pressed = all(force_min - 1.0 <= c["fx_end_of_contact_N"][0] and c["fx_end_of_contact_N"][1] <= force_max + 1.0 for c in cycles)
+    pressed = all(
+        force_min - 1.0 <= c["fx_end_of_contact_N"][0] and c["fx_end_of_contact_N"][1] <= force_max + 1.0
+        for c in cycles
+    )
     released = all(c.get("max_abs_fx_end_of_release_N", 0.0) < 0.5 for c in cycles)
     return {"cycles": cycles, "pressed_in_every_contact_phase": pressed, "released_in_every_release_phase": released}
 
@@ -279,7 +298,9 @@ def contact_figures(log, force_min: float, force_max: float) -> dict:
 def table2_contact_cycles(duration: float, build: Path = BUILD, out_dir: Path | None = None) -> dict:
     spec = pipeline.load(SPECS / "table2_point_to_point.yaml")
     force = spec.tasks[0]
-    figures, log = _run(spec, contact_schedule(force.min[0]), duration, build / "table2", out_dir or build / "table2_log")
+    figures, log = _run(
+        spec, contact_schedule(force.min[0]), duration, build / "table2", out_dir or build / "table2_log"
+    )
     contact = contact_figures(log, force.min[0], force.max[0])
     figures["checks"]["pressed_in_every_contact_phase"] = contact.pop("pressed_in_every_contact_phase")
     figures["checks"]["released_in_every_release_phase"] = contact.pop("released_in_every_release_phase")
@@ -349,8 +370,12 @@ def memory_one_hour() -> dict:
     for name, duration in (("short", SHORT_RUN), ("long", LONG_RUN)):
         out = Path(tempfile.mkdtemp(prefix="long_sim_memory.", dir=BUILD.parent if BUILD.parent.exists() else None))
         try:
-            child = subprocess.run([sys.executable, __file__, "--memory-child", str(duration), str(out)],
-                                   capture_output=True, text=True, check=True)
+            child = subprocess.run(
+                [sys.executable, __file__, "--memory-child", str(duration), str(out)],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             runs[name] = json.loads(child.stdout.splitlines()[-1])
         finally:
             shutil.rmtree(out, ignore_errors=True)
@@ -359,10 +384,14 @@ def memory_one_hour() -> dict:
         "short": short,
         "long": long_,
         "peak_rss_ratio_after_run": round(long_["peak_rss_after_run_kb"] / short["peak_rss_after_run_kb"], 3),
-        "peak_rss_growth_after_run_mb": round((long_["peak_rss_after_run_kb"] - short["peak_rss_after_run_kb"]) / 1024, 1),
-        "peak_rss_growth_after_summary_mb": round((long_["peak_rss_after_summary_kb"] - short["peak_rss_after_summary_kb"]) / 1024, 1),
+        "peak_rss_growth_after_run_mb": round(
+            (long_["peak_rss_after_run_kb"] - short["peak_rss_after_run_kb"]) / 1024, 1
+        ),
+        "peak_rss_growth_after_summary_mb": round(
+            (long_["peak_rss_after_summary_kb"] - short["peak_rss_after_summary_kb"]) / 1024, 1
+        ),
         "note": "peak RSS (ru_maxrss) of a fresh process per run; the summary reads the log memory-mapped "
-                "and drops the pages it has read between blocks of rows",
+        "and drops the pages it has read between blocks of rows",
     }
 
 
@@ -375,11 +404,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=120.0, help="simulated seconds per scene (default 120)")
     parser.add_argument("--seed", type=int, default=7, help="seed of the random pushes (default 7)")
     parser.add_argument("--out", type=Path, default=RESULT, help=f"result file (default {RESULT.relative_to(ROOT)})")
-    parser.add_argument("--memory", action="store_true",
-                        help=f"only the memory of a {LONG_RUN:g} s run against a {SHORT_RUN:g} s one (kept in the result file)")
+    parser.add_argument(
+        "--memory",
+        action="store_true",
+        help=f"only the memory of a {LONG_RUN:g} s run against a {SHORT_RUN:g} s one (kept in the result file)",
+    )
     args = parser.parse_args(argv)
     if args.memory:
-        results = json.loads(args.out.read_text()) if args.out.exists() else {"generated": "DO NOT EDIT: written by benchmarks/long_sim.py"}
+        results = (
+            json.loads(args.out.read_text())
+            if args.out.exists()
+            else {"generated": "DO NOT EDIT: written by benchmarks/long_sim.py"}
+        )
         figures = memory_one_hour()
         figures["date_utc"] = time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())
         results["memory_one_hour"] = figures
@@ -387,16 +423,21 @@ def main(argv: list[str] | None = None) -> int:
         args.out.write_text(json.dumps(results, indent=2) + "\n")
         for name in ("short", "long"):
             r = figures[name]
-            print(f"{r['duration_s']:g} s run: {r['wall_time_s']:g} s wall, peak RSS {r['peak_rss_after_run_kb'] / 1024:.0f} MB "
-                  f"after the run, {r['peak_rss_after_summary_kb'] / 1024:.0f} MB after the summary; "
-                  f"log.npz {r['log_npz_bytes'] / 1e9:.3g} GB, log.csv {r['log_csv_bytes'] / 1e9:.3g} GB")
+            print(
+                f"{r['duration_s']:g} s run: {r['wall_time_s']:g} s wall, peak RSS {r['peak_rss_after_run_kb'] / 1024:.0f} MB "
+                f"after the run, {r['peak_rss_after_summary_kb'] / 1024:.0f} MB after the summary; "
+                f"log.npz {r['log_npz_bytes'] / 1e9:.3g} GB, log.csv {r['log_csv_bytes'] / 1e9:.3g} GB"
+            )
         print(f"wrote {args.out}")
         return 0
     results = {
         "generated": "DO NOT EDIT: written by benchmarks/long_sim.py",
         "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
-        "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-                    "load_average": [round(v, 2) for v in os.getloadavg()]},
+        "machine": {
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(),
+            "load_average": [round(v, 2) for v in os.getloadavg()],
+        },
         "table2_contact_release": table2_contact_cycles(args.duration),
         "table3_random_pushes": cup_holding_pushes(args.duration, args.seed),
     }
@@ -406,10 +447,12 @@ def main(argv: list[str] | None = None) -> int:
     failed = [f"{scene}: {name}" for scene in scenes for name, ok in results[scene]["checks"].items() if not ok]
     for scene in ("table2_contact_release", "table3_random_pushes"):
         r = results[scene]
-        print(f"{scene}: {r['duration_s']:g} s in {r['wall_time_s']:g} s wall ({r['realtime_factor']:g}x), "
-              f"status != 0 on {r['steps_status_nonzero']} steps, max K|q_v - q| / tau_max = "
-              f"{r['max_static_torque_over_limit']:.4f}, RSS growth {r['rss_growth_bytes_per_step']:.0f} B/step, "
-              f"Python heap growth {r['python_heap_growth_after_10_percent_kb']} kB")
+        print(
+            f"{scene}: {r['duration_s']:g} s in {r['wall_time_s']:g} s wall ({r['realtime_factor']:g}x), "
+            f"status != 0 on {r['steps_status_nonzero']} steps, max K|q_v - q| / tau_max = "
+            f"{r['max_static_torque_over_limit']:.4f}, RSS growth {r['rss_growth_bytes_per_step']:.0f} B/step, "
+            f"Python heap growth {r['python_heap_growth_after_10_percent_kb']} kB"
+        )
     print("all checks passed" if not failed else "FAILED: " + ", ".join(failed))
     print(f"wrote {args.out}")
     return 1 if failed else 0

@@ -23,8 +23,19 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from suite.common import RESULTS, Settings, machine, single_thread_env, write_result  # noqa: E402
 
-ORDER = ("prepare", "compiled_c", "compiled_c_trajectory", "compiled_python", "reference", "daqp_hierarchical", "pink", "memory",
-         "compile", "scaling", "profile")
+ORDER = (
+    "prepare",
+    "compiled_c",
+    "compiled_c_trajectory",
+    "compiled_python",
+    "reference",
+    "daqp_hierarchical",
+    "pink",
+    "memory",
+    "compile",
+    "scaling",
+    "profile",
+)
 
 
 def _worker(name: str, settings: Settings) -> int:
@@ -38,15 +49,22 @@ def _worker(name: str, settings: Settings) -> int:
 
 def _run_case(name: str, settings: Settings) -> tuple[bool, float, str]:
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, __file__, "--worker", name, "--settings", settings.to_json()],
-                          capture_output=True, text=True, env=single_thread_env(), check=False)
+    proc = subprocess.run(
+        [sys.executable, __file__, "--worker", name, "--settings", settings.to_json()],
+        capture_output=True,
+        text=True,
+        env=single_thread_env(),
+        check=False,
+    )
     return proc.returncode == 0, time.perf_counter() - start, proc.stderr[-3000:]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer states, calls and scaling points (about 3 minutes)")
-    parser.add_argument("--only", nargs="+", choices=ORDER, help="run these comparisons only (then re-render the summary)")
+    parser.add_argument(
+        "--only", nargs="+", choices=ORDER, help="run these comparisons only (then re-render the summary)"
+    )
     parser.add_argument("--no-bridge", action="store_true", help="skip the fresh-cache bridge build (about 2 minutes)")
     parser.add_argument("--no-profile", action="store_true", help="skip the callgrind profile")
     parser.add_argument("--worker", help=argparse.SUPPRESS)

@@ -1,9 +1,9 @@
 """taskdsl: prioritized inequality task hierarchies compiled to dependency-free C.
 
-    import taskdsl
-    controller = taskdsl.compile("specs/table2_point_to_point.yaml", "build/t2")
-    controller.reset(q0)
-    result = controller.step(q, q_v)      # result.qdot_v, result.status, result.tasks, ...
+import taskdsl
+controller = taskdsl.compile("specs/table2_point_to_point.yaml", "build/t2")
+controller.reset(q0)
+result = controller.step(q, q_v)      # result.qdot_v, result.status, result.tasks, ...
 """
 
 __version__ = "0.1.0"

@@ -63,8 +63,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="taskdsl", description=__doc__.splitlines()[0], epilog=exit_code_help(),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="taskdsl",
+        description=__doc__.splitlines()[0],
+        epilog=exit_code_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("validate", help="check a spec; print a one-line summary or every error")
@@ -82,12 +86,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compile", help="compile a spec to a C controller library in DIR")
     p.add_argument("spec")
-    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder: new, empty or an earlier taskdsl output (replaced as a whole)")
+    p.add_argument(
+        "-o",
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output folder: new, empty or an earlier taskdsl output (replaced as a whole)",
+    )
     p.add_argument("--solver", choices=SOLVERS, default=None, help="embedded QP solver (default: the spec's)")
     p.add_argument("--force", action="store_true", help="rebuild even if the spec is unchanged")
     p.set_defaults(func=_cmd_compile)
 
-    p = sub.add_parser("compare", help="simulate a spec under several strategies; write compare.png, compare.md, compare.json")
+    p = sub.add_parser(
+        "compare", help="simulate a spec under several strategies; write compare.png, compare.md, compare.json"
+    )
     p.add_argument("spec")
     p.add_argument("--strategies", metavar="A,B", help="comma-separated strategies (default: every registered one)")
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the scene's duration)")
@@ -127,5 +139,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exit_code_of(exc)
     except Exception as exc:  # noqa: BLE001  (a bug: the traceback is for its report)
         traceback.print_exc()
-        print(f"taskdsl: internal error ({type(exc).__name__}); please report it with the traceback above", file=sys.stderr)
+        print(
+            f"taskdsl: internal error ({type(exc).__name__}); please report it with the traceback above",
+            file=sys.stderr,
+        )
         return exit_code_of(exc)

@@ -42,8 +42,10 @@ class TaskdslError(Exception):
     #: The CLI's exit status for this class of failure.
     exit_code = 1
     #: What the status means, for the table of :data:`EXIT_CODES`.
-    exit_meaning = ("another failure the message explains (e.g. a folder that is not a compiled controller, "
-                    "a file that cannot be read or written); compare: a strategy did not run")
+    exit_meaning = (
+        "another failure the message explains (e.g. a folder that is not a compiled controller, "
+        "a file that cannot be read or written); compare: a strategy did not run"
+    )
 
 
 class SpecError(TaskdslError):
@@ -65,7 +67,9 @@ class ToolchainError(TaskdslError):
     """A compiler, library or build step that taskdsl needs is missing or failed."""
 
     exit_code = 3
-    exit_meaning = "a tool taskdsl needs is missing: no C compiler ($CC, cc, gcc, clang), no g++ or headers for the bridge"
+    exit_meaning = (
+        "a tool taskdsl needs is missing: no C compiler ($CC, cc, gcc, clang), no g++ or headers for the bridge"
+    )
 
 
 class CompileError(TaskdslError):
@@ -80,7 +84,9 @@ class SimulationError(TaskdslError):
     subclass :class:`SimulationUnstable` is a run that stopped on the way."""
 
     exit_code = 6
-    exit_meaning = "the simulation cannot run as asked: --viewer without a display, --video without a renderer or ffmpeg"
+    exit_meaning = (
+        "the simulation cannot run as asked: --viewer without a display, --video without a renderer or ffmpeg"
+    )
 
 
 class SimulationUnstable(SimulationError):
@@ -88,7 +94,9 @@ class SimulationUnstable(SimulationError):
     non-finite velocity; the log so far is kept (marked partial)."""
 
     exit_code = 5
-    exit_meaning = "the simulation went unstable or the controller returned a non-finite velocity; the partial log is written"
+    exit_meaning = (
+        "the simulation went unstable or the controller returned a non-finite velocity; the partial log is written"
+    )
 
 
 class ConcurrentUseError(TaskdslError, RuntimeError):
@@ -110,10 +118,21 @@ class Interrupted(KeyboardInterrupt):
 
 
 #: Every exit status of the CLI and its meaning, in order (0 is success).
-EXIT_CODES: tuple[tuple[int, str], ...] = ((0, "success"),) + tuple(sorted(
-    (cls.exit_code, cls.exit_meaning)
-    for cls in (TaskdslError, SpecError, ToolchainError, CompileError, SimulationUnstable, SimulationError, InternalError, Interrupted)
-))
+EXIT_CODES: tuple[tuple[int, str], ...] = ((0, "success"),) + tuple(
+    sorted(
+        (cls.exit_code, cls.exit_meaning)
+        for cls in (
+            TaskdslError,
+            SpecError,
+            ToolchainError,
+            CompileError,
+            SimulationUnstable,
+            SimulationError,
+            InternalError,
+            Interrupted,
+        )
+    )
+)
 
 
 def exit_code_of(exc: BaseException) -> int:

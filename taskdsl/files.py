@@ -53,7 +53,9 @@ def read_user_file(path: str | os.PathLike[str], *, what: str, limit: int, loc: 
         except OSError as exc:
             raise _refusal(path, what, loc, exc.strerror or str(exc)) from None
     if len(data) > limit:
-        raise _refusal(path, what, loc, f"it has more than {_size(limit)}; {what}s of at most {_size(limit)} are accepted")
+        raise _refusal(
+            path, what, loc, f"it has more than {_size(limit)}; {what}s of at most {_size(limit)} are accepted"
+        )
     return data
 
 

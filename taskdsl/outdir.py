@@ -90,7 +90,16 @@ def _controller_entries(folder: Path) -> set[str] | None:
     files = manifest.get("files")
     if not isinstance(files, list):  # written before manifests listed their files
         prefix = manifest.get("prefix", "")
-        files = [f"{prefix}.c", f"{prefix}.h", f"{prefix}_problem.c", f"{prefix}_problem.h", "example_main.c", "README.txt", "daqp", manifest.get("library", "")]
+        files = [
+            f"{prefix}.c",
+            f"{prefix}.h",
+            f"{prefix}_problem.c",
+            f"{prefix}_problem.h",
+            "example_main.c",
+            "README.txt",
+            "daqp",
+            manifest.get("library", ""),
+        ]
     return {*map(str, files), MANIFEST, SCRATCH_MARKER, *USER_BUILT}
 
 
@@ -140,8 +149,12 @@ def check_target(path: str | os.PathLike, kind: str = CONTROLLER, legacy: Iterab
         _refuse(path, "is the home or the root folder; give a new folder for the output (e.g. build/NAME)")
     existing = next(p for p in (path.absolute(), *path.absolute().parents) if p.exists())
     if not existing.is_dir():
-        _refuse(path, f"is a file, not a folder; give a folder for {what} output" if existing == path.absolute()
-                else f"cannot be a folder: {existing} is a file")
+        _refuse(
+            path,
+            f"is a file, not a folder; give a folder for {what} output"
+            if existing == path.absolute()
+            else f"cannot be a folder: {existing} is a file",
+        )
     writable = [existing] if existing != path.absolute() else [existing.parent, existing]
     for folder in writable:
         if not os.access(folder, os.W_OK | os.X_OK):
@@ -152,11 +165,17 @@ def check_target(path: str | os.PathLike, kind: str = CONTROLLER, legacy: Iterab
         except OSError as exc:
             _refuse(path, f"cannot read the folder ({exc.strerror})")
         if foreign is None and kind == CONTROLLER and (path / MANIFEST).is_file():
-            _refuse(path, f"its {MANIFEST} is unreadable or not taskdsl's, so taskdsl cannot tell its files from yours; "
-                          "if it is a damaged taskdsl output, delete it yourself, else give another folder")
+            _refuse(
+                path,
+                f"its {MANIFEST} is unreadable or not taskdsl's, so taskdsl cannot tell its files from yours; "
+                "if it is a damaged taskdsl output, delete it yourself, else give another folder",
+            )
         if foreign is None:
-            _refuse(path, f"is not empty and not {what} output taskdsl wrote; taskdsl writes only into a new or empty "
-                          "folder or one it wrote before: give another folder (or move its files away)")
+            _refuse(
+                path,
+                f"is not empty and not {what} output taskdsl wrote; taskdsl writes only into a new or empty "
+                "folder or one it wrote before: give another folder (or move its files away)",
+            )
         if foreign:
             listed = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
             _refuse(path, f"holds files taskdsl did not write ({listed}); move them out or give another folder")
@@ -180,7 +199,9 @@ def owned_entries(folder: Path) -> list[str]:
     return sorted(name for name in os.listdir(folder) if name != SCRATCH_MARKER)
 
 
-def replace_folder(target: str | os.PathLike, fill: Callable[[Path], None], report: Callable[[str], None], kind: str = CONTROLLER) -> Path:
+def replace_folder(
+    target: str | os.PathLike, fill: Callable[[Path], None], report: Callable[[str], None], kind: str = CONTROLLER
+) -> Path:
     """Put a folder filled by ``fill(scratch)`` at ``target`` in one atomic step.
 
     ``target`` must pass :func:`check_target` (it is checked again right before the swap);
@@ -277,7 +298,9 @@ def _delete_previous(old: Path, kind: str, report: Callable[[str], None]) -> Non
         return
     failures = _delete_marked(old)
     if failures:
-        report(f"warning: the new output is in place, but part of the previous one could not be deleted and is left in {old}: {failures[0]}")
+        report(
+            f"warning: the new output is in place, but part of the previous one could not be deleted and is left in {old}: {failures[0]}"
+        )
 
 
 def _delete_marked(folder: Path) -> list[str]:

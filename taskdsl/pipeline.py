@@ -156,12 +156,23 @@ class Validation:
             p = by_name[name]
             if p.initial:
                 return "initial"
-            block = defaults[p.offset: p.offset + p.size]
+            block = defaults[p.offset : p.offset + p.size]
             return "[" + ", ".join("-inf" if v <= -1e20 else "inf" if v >= 1e20 else f"{v:.4g}" for v in block) + "]"
 
-        lines = [self.summary(), f"rate {h.rate:g} Hz, joints: {', '.join(h.joint_names)}",
-                 "level 0 (hard): joint safety bounds on qdot_v (position, velocity, acceleration, torque)"]
-        for p in ("limits.position_lower", "limits.position_upper", "limits.velocity", "limits.acceleration", "limits.torque", "controller.stiffness", "controller.regularization"):
+        lines = [
+            self.summary(),
+            f"rate {h.rate:g} Hz, joints: {', '.join(h.joint_names)}",
+            "level 0 (hard): joint safety bounds on qdot_v (position, velocity, acceleration, torque)",
+        ]
+        for p in (
+            "limits.position_lower",
+            "limits.position_upper",
+            "limits.velocity",
+            "limits.acceleration",
+            "limits.torque",
+            "controller.stiffness",
+            "controller.regularization",
+        ):
             lines.append(f"    {p} = {values(p)}")
         for level in h.levels:
             lines.append(f"level {level.index + 1} (priority {level.priority}): {level.dim} rows")

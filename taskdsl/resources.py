@@ -171,7 +171,9 @@ def damage(entry: Path) -> str | None:
 
 
 def _files(folder: Path) -> dict[str, Path]:
-    return {p.relative_to(folder).as_posix(): p for p in sorted(folder.rglob("*")) if p.name != MANIFEST and not p.is_dir()}
+    return {
+        p.relative_to(folder).as_posix(): p for p in sorted(folder.rglob("*")) if p.name != MANIFEST and not p.is_dir()
+    }
 
 
 def _fingerprint(path: Path) -> tuple[str, bool]:
@@ -219,7 +221,9 @@ def _move_into_place(tmp: Path, final: Path, *, damaged: bool) -> None:
             os.rename(tmp, final)
         except OSError as exc:
             if not final.is_dir():
-                raise ToolchainError(f"cannot create the build cache entry {final}: {exc.strerror or exc}; {_CLEAR_HINT}") from None
+                raise ToolchainError(
+                    f"cannot create the build cache entry {final}: {exc.strerror or exc}; {_CLEAR_HINT}"
+                ) from None
         return
     if not final.is_dir():
         raise ToolchainError(f"the build cache entry {final} is not a folder; {_CLEAR_HINT}")
@@ -229,7 +233,9 @@ def _move_into_place(tmp: Path, final: Path, *, damaged: bool) -> None:
         os.rename(final, aside / final.name)
         os.rename(tmp, final)
     except OSError as exc:
-        raise ToolchainError(f"cannot replace the damaged build cache entry {final} ({exc.strerror or exc}); {_CLEAR_HINT}") from None
+        raise ToolchainError(
+            f"cannot replace the damaged build cache entry {final} ({exc.strerror or exc}); {_CLEAR_HINT}"
+        ) from None
     finally:
         shutil.rmtree(aside, ignore_errors=True)
 

@@ -18,8 +18,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (BUILD, TABLE2_BUILD, TABLE2_SPEC, TABLE2_STATES, TABLE2_TRAJECTORY, Settings, States, random_states,
-                     stats_us, trajectory_states)
+from .common import (
+    BUILD,
+    TABLE2_BUILD,
+    TABLE2_SPEC,
+    TABLE2_STATES,
+    TABLE2_TRAJECTORY,
+    Settings,
+    States,
+    random_states,
+    stats_us,
+    trajectory_states,
+)
 from .harness import daqp_harness, run_timed, step_harness
 
 C_QDOT = BUILD / "table2_qdot_c.npy"
@@ -42,8 +52,12 @@ def _hierarchy():
 
 def _agreement(a: np.ndarray, b: np.ndarray) -> dict:
     diff = np.abs(a - b).max(axis=1)
-    return {"max_abs_qdot_diff": float(diff.max()), "median_abs_qdot_diff": float(np.median(diff)),
-            "states_within_1e-6": int((diff <= 1e-6).sum()), "states": int(diff.size)}
+    return {
+        "max_abs_qdot_diff": float(diff.max()),
+        "median_abs_qdot_diff": float(np.median(diff)),
+        "states_within_1e-6": int((diff <= 1e-6).sum()),
+        "states": int(diff.size),
+    }
 
 
 # -- preparation ----------------------------------------------------------------------
@@ -57,9 +71,18 @@ def case_prepare(settings: Settings) -> dict:
     states = random_states(controller, settings.states, seed=20261201)
     states.save(TABLE2_STATES)
     robot, _ = pipeline.bind(pipeline.load(TABLE2_SPEC))
-    trajectory_states(controller, pipeline.load(TABLE2_SPEC), robot, duration=2.0 if settings.quick else 12.0).save(TABLE2_TRAJECTORY)
-    return {"controller": str(TABLE2_BUILD), "states": states.count, "n": controller.n, "parameters": int(controller.params.size),
-            "rows": controller.rows, "levels": controller.level_count, "compile_s": compile_s}
+    trajectory_states(controller, pipeline.load(TABLE2_SPEC), robot, duration=2.0 if settings.quick else 12.0).save(
+        TABLE2_TRAJECTORY
+    )
+    return {
+        "controller": str(TABLE2_BUILD),
+        "states": states.count,
+        "n": controller.n,
+        "parameters": int(controller.params.size),
+        "rows": controller.rows,
+        "levels": controller.level_count,
+        "compile_s": compile_s,
+    }
 
 
 # -- 1. compiled step ------------------------------------------------------------------
@@ -69,25 +92,39 @@ def _time_compiled_c(settings: Settings, states_file: Path, what: str) -> tuple[
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         exe = step_harness(TABLE2_BUILD, work / "step_harness")
-        report, times, qdot = run_timed(exe, states_file, settings.warmup, settings.c_passes, work, states.count, states.q.shape[1])
-    record = {"what": what, "timing": stats_us(times), "failures": report["failures"], "states": states.count,
-              "warmup": settings.warmup, "passes": settings.c_passes}
+        report, times, qdot = run_timed(
+            exe, states_file, settings.warmup, settings.c_passes, work, states.count, states.q.shape[1]
+        )
+    record = {
+        "what": what,
+        "timing": stats_us(times),
+        "failures": report["failures"],
+        "states": states.count,
+        "warmup": settings.warmup,
+        "passes": settings.c_passes,
+    }
     return record, qdot
 
 
 def case_compiled_c(settings: Settings) -> dict:
     """The compiled step called from C: the harness linked with the shipped library."""
-    record, qdot = _time_compiled_c(settings, TABLE2_STATES,
-                                    "td_table2_point_to_point_step from a C harness (clock_gettime per call), linked with the shipped .so")
+    record, qdot = _time_compiled_c(
+        settings,
+        TABLE2_STATES,
+        "td_table2_point_to_point_step from a C harness (clock_gettime per call), linked with the shipped .so",
+    )
     np.save(C_QDOT, qdot)
     return record
 
 
 def case_compiled_c_trajectory(settings: Settings) -> dict:
     """The compiled step from C along a simulated Table II run, states in their order."""
-    return _time_compiled_c(settings, TABLE2_TRAJECTORY,
-                            "td_table2_point_to_point_step from a C harness over the consecutive inputs of a simulated Table II run "
-                            "(each level warm-starts from its previous working set, as in use)")[0]
+    return _time_compiled_c(
+        settings,
+        TABLE2_TRAJECTORY,
+        "td_table2_point_to_point_step from a C harness over the consecutive inputs of a simulated Table II run "
+        "(each level warm-starts from its previous working set, as in use)",
+    )[0]
 
 
 def case_compiled_python(settings: Settings) -> dict:
@@ -96,8 +133,15 @@ def case_compiled_python(settings: Settings) -> dict:
     controller = _controller()
     states = States.load(TABLE2_STATES)
     count = states.count
-    rows = [(np.ascontiguousarray(states.q[k]), np.ascontiguousarray(states.q_v[k]),
-             np.ascontiguousarray(states.qdot_prev[k]), np.ascontiguousarray(states.p[k])) for k in range(count)]
+    rows = [
+        (
+            np.ascontiguousarray(states.q[k]),
+            np.ascontiguousarray(states.q_v[k]),
+            np.ascontiguousarray(states.qdot_prev[k]),
+            np.ascontiguousarray(states.p[k]),
+        )
+        for k in range(count)
+    ]
     perf = time.perf_counter_ns
 
     for k in range(settings.warmup):
@@ -159,11 +203,15 @@ def case_compiled_python(settings: Settings) -> dict:
             along[i] = perf() - t0
             i += 1
     c_qdot = np.load(C_QDOT) if C_QDOT.exists() else None
-    return {"what": "Controller.step(q, q_v, p) from Python (ctypes), controller.qdot_prev set outside the timing; "
-                    "'trajectory': Controller.step(q, q_v) over the states of a simulated run in their order",
-            "timing": stats_us(times), "trajectory": stats_us(along), "raw_ctypes_call": stats_us(raw),
-            "breakdown": {"argument_conversion": stats_us(convert), "step_result_copies": stats_us(result_copy)},
-            "agreement_with_c": _agreement(qdot, c_qdot) if c_qdot is not None else None}
+    return {
+        "what": "Controller.step(q, q_v, p) from Python (ctypes), controller.qdot_prev set outside the timing; "
+        "'trajectory': Controller.step(q, q_v) over the states of a simulated run in their order",
+        "timing": stats_us(times),
+        "trajectory": stats_us(along),
+        "raw_ctypes_call": stats_us(raw),
+        "breakdown": {"argument_conversion": stats_us(convert), "step_result_copies": stats_us(result_copy)},
+        "agreement_with_c": _agreement(qdot, c_qdot) if c_qdot is not None else None,
+    }
 
 
 # -- 2. the interpreted reference cascade ------------------------------------------------
@@ -193,9 +241,14 @@ def case_reference(settings: Settings) -> dict:
         qdot[k] = result.qdot_v
         failures += result.status != 0
     c_qdot = np.load(C_QDOT)[:count] if C_QDOT.exists() else None
-    return {"what": "ReferenceSolver(hierarchy, 'qpoases').solve: casadi problem Function + one casadi.conic(qpoases) per level, from Python",
-            "timing": stats_us(times), "problem_function_only": stats_us(problem_times), "failures": int(failures),
-            "levels": len(hierarchy.levels), "agreement_with_c": _agreement(qdot, c_qdot) if c_qdot is not None else None}
+    return {
+        "what": "ReferenceSolver(hierarchy, 'qpoases').solve: casadi problem Function + one casadi.conic(qpoases) per level, from Python",
+        "timing": stats_us(times),
+        "problem_function_only": stats_us(problem_times),
+        "failures": int(failures),
+        "levels": len(hierarchy.levels),
+        "agreement_with_c": _agreement(qdot, c_qdot) if c_qdot is not None else None,
+    }
 
 
 # -- 3. DAQP's native hierarchical mode ------------------------------------------------
@@ -210,7 +263,9 @@ def _daqp_problems(hierarchy, states: States, count: int) -> tuple[list[tuple], 
         qdot_lower, qdot_upper = np.array(out[3]).ravel(), np.array(out[4]).ravel()
         rho = float(out[8])
         H = rho * np.eye(n)
-        problems.append((H, np.zeros(n), A, np.concatenate([qdot_upper, vel_upper]), np.concatenate([qdot_lower, vel_lower])))
+        problems.append(
+            (H, np.zeros(n), A, np.concatenate([qdot_upper, vel_upper]), np.concatenate([qdot_lower, vel_lower]))
+        )
     # Level 0: the joint safety bounds (hard); then one break point after each task level.
     break_points = np.array([n] + [n + lv.offset + lv.dim for lv in hierarchy.levels], dtype=np.intc)
     return problems, break_points
@@ -244,8 +299,13 @@ def _time_daqp(settings: Settings, hierarchy, states_file: Path, data_file: Path
         if i < count:
             x_all[k] = x
             failures += flag <= 0
-    record = {"break_points": break_points.tolist(), "python": stats_us(times),
-              "daqp_internal_setup_plus_solve": stats_us(solve_times), "failures": int(failures), "states": count}
+    record = {
+        "break_points": break_points.tolist(),
+        "python": stats_us(times),
+        "daqp_internal_setup_plus_solve": stats_us(solve_times),
+        "failures": int(failures),
+        "states": count,
+    }
     # The same problems through the C API (daqp_quadprog per call, as daqp.solve does inside).
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -272,10 +332,12 @@ def case_daqp_hierarchical(settings: Settings) -> dict:
     record, x_all = _time_daqp(settings, hierarchy, TABLE2_STATES, DAQP_PROBLEMS)  # DAQP_PROBLEMS: for the profile case
     with tempfile.TemporaryDirectory() as tmp:
         record["trajectory"], _ = _time_daqp(settings, hierarchy, TABLE2_TRAJECTORY, Path(tmp) / "trajectory.bin")
-    record["what"] = ("daqp.solve(H = rho I, f = 0, A, bupper, blower, break_points) per state; the level data "
-                      "(kinematics, Jacobians, bounds) evaluated once per state beforehand and NOT timed. DAQP minimizes the "
-                      "row-normalized violations of each level (the cascade the raw ones). Top level: random states; "
-                      "'trajectory': the states of a simulated run")
+    record["what"] = (
+        "daqp.solve(H = rho I, f = 0, A, bupper, blower, break_points) per state; the level data "
+        "(kinematics, Jacobians, bounds) evaluated once per state beforehand and NOT timed. DAQP minimizes the "
+        "row-normalized violations of each level (the cascade the raw ones). Top level: random states; "
+        "'trajectory': the states of a simulated run"
+    )
     c_qdot = np.load(C_QDOT) if C_QDOT.exists() else None
     if c_qdot is not None:
         record["agreement_with_cascade"] = _agreement(x_all, c_qdot)
@@ -333,10 +395,13 @@ def case_pink(settings: Settings) -> dict:
         t0 = perf()
         one(i % count)
         times[i] = perf() - t0
-    return {"what": "pink.solve_ik (qpsolvers -> daqp): FrameTask('tool', pose) + PostureTask + ConfigurationLimit + "
-                    "VelocityLimit, Configuration.update(q) included; weighted, NOT strict priorities: the user's alternative, "
-                    "not an equal problem",
-            "pink_version": pink.__version__, "timing": stats_us(times)}
+    return {
+        "what": "pink.solve_ik (qpsolvers -> daqp): FrameTask('tool', pose) + PostureTask + ConfigurationLimit + "
+        "VelocityLimit, Configuration.update(q) included; weighted, NOT strict priorities: the user's alternative, "
+        "not an equal problem",
+        "pink_version": pink.__version__,
+        "timing": stats_us(times),
+    }
 
 
 # -- 5. scaling -----------------------------------------------------------------------
@@ -365,18 +430,28 @@ def case_scaling(settings: Settings) -> dict:
                 states.save(data)
                 exe = step_harness(out, work / f"harness_{joints}_{levels}")
                 report, times, _ = run_timed(exe, data, min(settings.warmup, 500), 2, work, states.count, joints)
-                rows_out.append({"joints": joints, "levels": levels, "rows": controller.rows, "timing": stats_us(times),
-                                 "failures": report["failures"], "compile_s": compile_s})
-    return {"what": "synthetic serial chains (alternating z/y axes, fixed tool link); level L of a spec with k levels: "
-                    "levels 1..k-1 from a fixed task list (tool position, tool orientation, mid-link height range, "
-                    "joint range, ...), level k the posture; compiled step timed from the C harness",
-            "results": rows_out}
+                rows_out.append(
+                    {
+                        "joints": joints,
+                        "levels": levels,
+                        "rows": controller.rows,
+                        "timing": stats_us(times),
+                        "failures": report["failures"],
+                        "compile_s": compile_s,
+                    }
+                )
+    return {
+        "what": "synthetic serial chains (alternating z/y axes, fixed tool link); level L of a spec with k levels: "
+        "levels 1..k-1 from a fixed task list (tool position, tool orientation, mid-link height range, "
+        "joint range, ...), level k the posture; compiled step timed from the C harness",
+        "results": rows_out,
+    }
 
 
 # -- 6. compile time ------------------------------------------------------------------
 def _phase_times(events: list[tuple[float, str]], end: float) -> dict:
     out = {}
-    for (t, message), nxt in zip(events, [*events[1:], (end, "")]):
+    for (t, message), nxt in zip(events, [*events[1:], (end, "")], strict=False):
         key = message.split(" (")[0]
         out[key] = round(nxt[0] - t, 4)
     return out
@@ -388,14 +463,18 @@ def case_compile(settings: Settings) -> dict:
     from taskdsl.model.bridge import bridge_key
     from taskdsl.resources import cache_dir
 
-    record: dict = {"what": "taskdsl.compile(spec, fresh folder, force=True) in a warm process; phases from the progress callback"}
+    record: dict = {
+        "what": "taskdsl.compile(spec, fresh folder, force=True) in a warm process; phases from the progress callback"
+    }
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(settings.compile_repeats):
             events: list[tuple[float, str]] = []
             out = Path(tmp) / f"t2_{i}"
             t0 = time.perf_counter()
-            pipeline.compile(TABLE2_SPEC, out, force=True, progress=lambda msg: events.append((time.perf_counter(), msg)))
+            pipeline.compile(
+                TABLE2_SPEC, out, force=True, progress=lambda msg: events.append((time.perf_counter(), msg))
+            )
             end = time.perf_counter()
             runs.append({"total_s": end - t0, "phases_s": _phase_times(events, end)})
     record["cached_bridge"] = runs
@@ -403,8 +482,12 @@ def case_compile(settings: Settings) -> dict:
     # A cold process: import of taskdsl (casadi, pinocchio) plus one compile, as the CLI pays it.
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "taskdsl", "compile", str(TABLE2_SPEC), "-o", str(Path(tmp) / "t2")],
-                              capture_output=True, text=True, check=False)
+        proc = subprocess.run(
+            [sys.executable, "-m", "taskdsl", "compile", str(TABLE2_SPEC), "-o", str(Path(tmp) / "t2")],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
         record["cli_cold_process_s"] = time.perf_counter() - t0 if proc.returncode == 0 else None
         if proc.returncode != 0:
             record["cli_error"] = proc.stderr[-1000:]
@@ -416,8 +499,13 @@ def case_compile(settings: Settings) -> dict:
         with tempfile.TemporaryDirectory() as cache:
             env = dict(os.environ, TASKDSL_CACHE=cache)
             t0 = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-m", "taskdsl", "compile", str(TABLE2_SPEC), "-o", str(Path(cache) / "t2")],
-                                  capture_output=True, text=True, check=False, env=env)
+            proc = subprocess.run(
+                [sys.executable, "-m", "taskdsl", "compile", str(TABLE2_SPEC), "-o", str(Path(cache) / "t2")],
+                capture_output=True,
+                text=True,
+                check=False,
+                env=env,
+            )
             total = time.perf_counter() - t0
             fresh_log = Path(cache) / f"bridge-{bridge_key()}" / "build.log"
             built = None
@@ -441,14 +529,20 @@ def case_memory(settings: Settings) -> dict:
         passes = max(1, settings.alloc_steps // states.count)
         alloc_report, _, _ = run_timed(counting, TABLE2_STATES, 100, passes, work, states.count, n)
     allocations = sum(alloc_report[k] for k in ("malloc", "calloc", "realloc"))
-    return {"what": "step_harness linked with the shipped .so: VmHWM of the process (libc, the library, the workspace, "
-                    "and the state arrays: see state_data_kb); VmHWM before and after create (read before the states); the counting build links the generated sources with -Wl,--wrap=malloc,calloc,realloc,free",
-            "peak_rss_kb": rss_report["peak_rss_kb_end"], "rss_kb_before_create": rss_report["peak_rss_kb_start"],
-            "rss_kb_after_create": rss_report["peak_rss_kb_created"],
-            "state_data_kb": round(TABLE2_STATES.stat().st_size / 1024), "steps_counted": alloc_report["calls"],
-            "allocations": allocations, "frees": alloc_report["free"], "bytes": alloc_report["bytes"],
-            "allocations_in_create": alloc_report["create_allocations"],
-            "bytes_per_step": alloc_report["bytes"] / max(alloc_report["calls"], 1)}
+    return {
+        "what": "step_harness linked with the shipped .so: VmHWM of the process (libc, the library, the workspace, "
+        "and the state arrays: see state_data_kb); VmHWM before and after create (read before the states); the counting build links the generated sources with -Wl,--wrap=malloc,calloc,realloc,free",
+        "peak_rss_kb": rss_report["peak_rss_kb_end"],
+        "rss_kb_before_create": rss_report["peak_rss_kb_start"],
+        "rss_kb_after_create": rss_report["peak_rss_kb_created"],
+        "state_data_kb": round(TABLE2_STATES.stat().st_size / 1024),
+        "steps_counted": alloc_report["calls"],
+        "allocations": allocations,
+        "frees": alloc_report["free"],
+        "bytes": alloc_report["bytes"],
+        "allocations_in_create": alloc_report["create_allocations"],
+        "bytes_per_step": alloc_report["bytes"] / max(alloc_report["calls"], 1),
+    }
 
 
 # -- profile --------------------------------------------------------------------------

@@ -66,10 +66,38 @@ class Settings:
     def make(quick: bool, bridge: bool | None = None, profile: bool | None = None) -> Settings:
         """The settings of a full or a quick run (``bridge``/``profile`` override the default)."""
         if quick:
-            return Settings(True, 1000, 500, 3, 3000, 200, 1000, (7, 14, 28), (1, 2, 4, 8), 500, 2, 10_000,
-                            bool(bridge), bool(profile))
-        return Settings(False, 5000, 2000, 4, 10_000, 1500, 3000, (7, 14, 28), tuple(range(1, 9)), 2000, 5,
-                        10_000, True if bridge is None else bridge, True if profile is None else profile)
+            return Settings(
+                True,
+                1000,
+                500,
+                3,
+                3000,
+                200,
+                1000,
+                (7, 14, 28),
+                (1, 2, 4, 8),
+                500,
+                2,
+                10_000,
+                bool(bridge),
+                bool(profile),
+            )
+        return Settings(
+            False,
+            5000,
+            2000,
+            4,
+            10_000,
+            1500,
+            3000,
+            (7, 14, 28),
+            tuple(range(1, 9)),
+            2000,
+            5,
+            10_000,
+            True if bridge is None else bridge,
+            True if profile is None else profile,
+        )
 
     def to_json(self) -> str:
         return json.dumps(asdict(self))

@@ -48,17 +48,39 @@ def step_harness(folder: Path, exe: Path, *, count_alloc: bool = False, extra_fl
     """
     m = _manifest(folder)
     prefix = m["prefix"]
-    defines = [f"-DTD_PREFIX={prefix}", f'-DTD_HEADER="{prefix}.h"', f"-DTD_N={m['n']}", f"-DTD_NP={m['parameter_count']}"]
+    defines = [
+        f"-DTD_PREFIX={prefix}",
+        f'-DTD_HEADER="{prefix}.h"',
+        f"-DTD_N={m['n']}",
+        f"-DTD_NP={m['parameter_count']}",
+    ]
     source = str(HARNESS_DIR / "step_harness.c")
     command = [compiler(), *CFLAGS, *extra_flags, *defines, "-I", str(folder), "-I", str(folder / "daqp" / "include")]
     if count_alloc:
         wrap = "-Wl," + ",".join(f"--wrap={name}" for name in WRAPPED)
-        command += ["-DTD_COUNT_ALLOC", source, str(folder / f"{prefix}.c"), str(folder / f"{prefix}_problem.c"),
-                    str(daqp_library()), wrap, "-lm", "-o", str(exe)]
+        command += [
+            "-DTD_COUNT_ALLOC",
+            source,
+            str(folder / f"{prefix}.c"),
+            str(folder / f"{prefix}_problem.c"),
+            str(daqp_library()),
+            wrap,
+            "-lm",
+            "-o",
+            str(exe),
+        ]
     elif extra_flags:
         # Profiling builds link the sources (with the same flags) so that symbols resolve.
         daqp_sources = sorted(str(p) for p in (folder / "daqp" / "src").glob("*.c"))
-        command += [source, str(folder / f"{prefix}.c"), str(folder / f"{prefix}_problem.c"), *daqp_sources, "-lm", "-o", str(exe)]
+        command += [
+            source,
+            str(folder / f"{prefix}.c"),
+            str(folder / f"{prefix}_problem.c"),
+            *daqp_sources,
+            "-lm",
+            "-o",
+            str(exe),
+        ]
     else:
         command += [source, "-L", str(folder), f"-l:{m['library']}", f"-Wl,-rpath,{folder}", "-lm", "-o", str(exe)]
     exe.parent.mkdir(parents=True, exist_ok=True)
@@ -68,19 +90,33 @@ def step_harness(folder: Path, exe: Path, *, count_alloc: bool = False, extra_fl
 
 def daqp_harness(exe: Path) -> Path:
     """Builds ``daqp_hiqp_harness.c`` against the vendored DAQP (static, same flags)."""
-    command = [compiler(), *CFLAGS, "-I", str(DAQP_DIR / "include"), str(HARNESS_DIR / "daqp_hiqp_harness.c"),
-               str(daqp_library()), "-lm", "-o", str(exe)]
+    command = [
+        compiler(),
+        *CFLAGS,
+        "-I",
+        str(DAQP_DIR / "include"),
+        str(HARNESS_DIR / "daqp_hiqp_harness.c"),
+        str(daqp_library()),
+        "-lm",
+        "-o",
+        str(exe),
+    ]
     exe.parent.mkdir(parents=True, exist_ok=True)
     _run(command, exe.parent)
     return exe
 
 
-def run_timed(exe: Path, data: Path, warmup: int, passes: int, work: Path, count: int, n: int,
-              wrapper: tuple[str, ...] = ()) -> tuple[dict, np.ndarray, np.ndarray]:
+def run_timed(
+    exe: Path, data: Path, warmup: int, passes: int, work: Path, count: int, n: int, wrapper: tuple[str, ...] = ()
+) -> tuple[dict, np.ndarray, np.ndarray]:
     """Runs a harness and reads back its report, per-call times (ns) and outputs (count x n)."""
     times, outputs = work / f"{exe.name}.times.bin", work / f"{exe.name}.out.bin"
-    proc = subprocess.run([*wrapper, str(exe), str(data), str(warmup), str(passes), str(times), str(outputs)],
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [*wrapper, str(exe), str(data), str(warmup), str(passes), str(times), str(outputs)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"{exe.name} failed (exit {proc.returncode}): {proc.stderr[-2000:]}")
     report = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -19,8 +19,12 @@ _LINE = re.compile(r"^\s*([\d,]+)\s+\(\s*([\d.]+)%\)\s+(.+?)\s*$")
 
 
 def _annotate(out_file: Path, inclusive: bool) -> list[tuple[int, str]]:
-    proc = subprocess.run(["callgrind_annotate", f"--inclusive={'yes' if inclusive else 'no'}", "--threshold=99.5", str(out_file)],
-                          capture_output=True, text=True, check=True)
+    proc = subprocess.run(
+        ["callgrind_annotate", f"--inclusive={'yes' if inclusive else 'no'}", "--threshold=99.5", str(out_file)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     rows = []
     for line in proc.stdout.splitlines():
         match = _LINE.match(line)
@@ -57,12 +61,30 @@ def callgrind_daqp(problems: Path, steps: int) -> dict:
             count = int.from_bytes(f.read(32)[24:32], "little")
         passes = max(1, steps // count)
         out = work / "callgrind.out"
-        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", "--toggle-collect=daqp_quadprog",
-                        str(exe), str(problems), "0", str(passes), "-"], capture_output=True, text=True, check=True)
+        subprocess.run(
+            [
+                "valgrind",
+                "--tool=callgrind",
+                f"--callgrind-out-file={out}",
+                "--toggle-collect=daqp_quadprog",
+                str(exe),
+                str(problems),
+                "0",
+                str(passes),
+                "-",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         inclusive = _annotate(out, True)
     calls = passes * count
     total = next((ir for ir, fn in inclusive if fn.endswith(":daqp_quadprog")), None) or 1
-    return {"steps": calls, "instructions_per_solve": round(total / calls), "inclusive": _table(inclusive, calls, total, 15)}
+    return {
+        "steps": calls,
+        "instructions_per_solve": round(total / calls),
+        "inclusive": _table(inclusive, calls, total, 15),
+    }
 
 
 def callgrind_profile(folder: Path, states: Path, steps: int) -> dict:
@@ -85,8 +107,22 @@ def callgrind_profile(folder: Path, states: Path, steps: int) -> dict:
             count = int.from_bytes(f.read(24)[16:24], "little")
         passes = max(1, steps // count)
         out = work / "callgrind.out"
-        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", f"--toggle-collect={prefix}_step",
-                        str(exe), str(states), "0", str(passes), "-"], capture_output=True, text=True, check=True)
+        subprocess.run(
+            [
+                "valgrind",
+                "--tool=callgrind",
+                f"--callgrind-out-file={out}",
+                f"--toggle-collect={prefix}_step",
+                str(exe),
+                str(states),
+                "0",
+                str(passes),
+                "-",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         inclusive, exclusive = _annotate(out, True), _annotate(out, False)
     calls = passes * count
     total = next((ir for ir, fn in inclusive if fn.endswith(f":{prefix}_step")), None) or sum(ir for ir, _ in exclusive)
@@ -94,6 +130,10 @@ def callgrind_profile(folder: Path, states: Path, steps: int) -> dict:
     def table(rows: list[tuple[int, str]], limit: int) -> list[dict]:
         return _table(rows, calls, total, limit)
 
-    return {"what": f"valgrind --tool=callgrind --toggle-collect={prefix}_step over {calls} steps (harness built with the library flags + -g, linked from the generated sources)",
-            "steps": calls, "instructions_per_step": round(total / calls),
-            "inclusive": table(inclusive, 25), "self": table(exclusive, 25)}
+    return {
+        "what": f"valgrind --tool=callgrind --toggle-collect={prefix}_step over {calls} steps (harness built with the library flags + -g, linked from the generated sources)",
+        "steps": calls,
+        "instructions_per_step": round(total / calls),
+        "inclusive": table(inclusive, 25),
+        "self": table(exclusive, 25),
+    }

@@ -47,26 +47,35 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
 
     c_med, c_p99 = _get(c, "timing", "median_us"), _get(c, "timing", "p99_us")
     figures = {
-        "c_median_us": c_med, "c_p99_us": c_p99,
+        "c_median_us": c_med,
+        "c_p99_us": c_p99,
         "c_trajectory_median_us": _get(c_trajectory, "timing", "median_us"),
         "c_trajectory_p99_us": _get(c_trajectory, "timing", "p99_us"),
-        "python_median_us": _get(py, "timing", "median_us"), "python_p99_us": _get(py, "timing", "p99_us"),
+        "python_median_us": _get(py, "timing", "median_us"),
+        "python_p99_us": _get(py, "timing", "p99_us"),
         "python_raw_ctypes_median_us": _get(py, "raw_ctypes_call", "median_us"),
         "python_trajectory_median_us": _get(py, "trajectory", "median_us"),
         "python_trajectory_p99_us": _get(py, "trajectory", "p99_us"),
-        "reference_median_us": _get(ref, "timing", "median_us"), "reference_p99_us": _get(ref, "timing", "p99_us"),
-        "daqp_hier_python_median_us": _get(dq, "python", "median_us"), "daqp_hier_python_p99_us": _get(dq, "python", "p99_us"),
-        "daqp_hier_c_median_us": _get(dq, "c", "median_us"), "daqp_hier_c_p99_us": _get(dq, "c", "p99_us"),
+        "reference_median_us": _get(ref, "timing", "median_us"),
+        "reference_p99_us": _get(ref, "timing", "p99_us"),
+        "daqp_hier_python_median_us": _get(dq, "python", "median_us"),
+        "daqp_hier_python_p99_us": _get(dq, "python", "p99_us"),
+        "daqp_hier_c_median_us": _get(dq, "c", "median_us"),
+        "daqp_hier_c_p99_us": _get(dq, "c", "p99_us"),
         "daqp_hier_trajectory_python_median_us": _get(dq, "trajectory", "python", "median_us"),
         "daqp_hier_trajectory_c_median_us": _get(dq, "trajectory", "c", "median_us"),
-        "pink_median_us": _get(pink, "timing", "median_us"), "pink_p99_us": _get(pink, "timing", "p99_us"),
-        "compile_median_s": _get(comp, "median_s"), "compile_cli_cold_s": _get(comp, "cli_cold_process_s"),
+        "pink_median_us": _get(pink, "timing", "median_us"),
+        "pink_p99_us": _get(pink, "timing", "p99_us"),
+        "compile_median_s": _get(comp, "median_s"),
+        "compile_cli_cold_s": _get(comp, "cli_cold_process_s"),
         "bridge_build_first_run_s": _get(comp, "bridge_build_first_run_s"),
         "bridge_build_fresh_s": _get(comp, "fresh_cache", "bridge_build_s"),
         "fresh_cache_compile_total_s": _get(comp, "fresh_cache", "total_s"),
-        "peak_rss_kb": _get(mem, "peak_rss_kb"), "allocations_in_loop": _get(mem, "allocations"),
+        "peak_rss_kb": _get(mem, "peak_rss_kb"),
+        "allocations_in_loop": _get(mem, "allocations"),
         "create_rss_kb": (_get(mem, "rss_kb_after_create") - _get(mem, "rss_kb_before_create")) if mem else None,
-        "bytes_per_step": _get(mem, "bytes_per_step"), "steps_counted": _get(mem, "steps_counted"),
+        "bytes_per_step": _get(mem, "bytes_per_step"),
+        "steps_counted": _get(mem, "steps_counted"),
         "instructions_per_step": _get(profile, "instructions_per_step"),
     }
 
@@ -89,8 +98,10 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "python_overhead_us_random": difference(figures["python_median_us"], c_med),
     }
     checks = {
-        "c_median_us": (c_trajectory_med, "<="), "c_p99_us": (figures["c_trajectory_p99_us"], "<="),
-        "c_median_us_random": (c_med, "<="), "c_p99_us_random": (c_p99, "<="),
+        "c_median_us": (c_trajectory_med, "<="),
+        "c_p99_us": (figures["c_trajectory_p99_us"], "<="),
+        "c_median_us_random": (c_med, "<="),
+        "c_p99_us_random": (c_p99, "<="),
         "speedup_vs_reference": (ratios["speedup_vs_reference"], ">="),
         "ratio_vs_daqp_hierarchical": (ratios["ratio_vs_daqp_hierarchical"], "<="),
         "ratio_vs_daqp_hierarchical_random": (ratios["ratio_vs_daqp_hierarchical_random"], "<="),
@@ -103,16 +114,33 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         target = GOALS[key.removesuffix("_random")]
         met = None if value is None else (value <= target if op == "<=" else value >= target)
         goals[key] = {"value": value, "goal": f"{op} {target:g}", "met": met}
-    goals["zero_allocations"] = {"value": figures["allocations_in_loop"], "goal": "== 0",
-                                 "met": None if figures["allocations_in_loop"] is None else figures["allocations_in_loop"] == 0}
+    goals["zero_allocations"] = {
+        "value": figures["allocations_in_loop"],
+        "goal": "== 0",
+        "met": None if figures["allocations_in_loop"] is None else figures["allocations_in_loop"] == 0,
+    }
 
-    summary = {"machine": machine, "quick": settings.quick, "durations_s": durations, "failed": failed,
-               "figures": figures, "ratios": ratios, "goals": goals,
-               "scaling": [{"joints": r["joints"], "levels": r["levels"], "rows": r["rows"],
-                            "median_us": r["timing"]["median_us"], "p99_us": r["timing"]["p99_us"]}
-                           for r in _get(scaling, "results", default=[])],
-               "profile_top": _get(profile, "inclusive", default=[])[:12],
-               "pink_note": _get(pink, "skipped")}
+    summary = {
+        "machine": machine,
+        "quick": settings.quick,
+        "durations_s": durations,
+        "failed": failed,
+        "figures": figures,
+        "ratios": ratios,
+        "goals": goals,
+        "scaling": [
+            {
+                "joints": r["joints"],
+                "levels": r["levels"],
+                "rows": r["rows"],
+                "median_us": r["timing"]["median_us"],
+                "p99_us": r["timing"]["p99_us"],
+            }
+            for r in _get(scaling, "results", default=[])
+        ],
+        "profile_top": _get(profile, "inclusive", default=[])[:12],
+        "pink_note": _get(pink, "skipped"),
+    }
     summary["text"] = _text(summary)
     return summary
 
@@ -123,22 +151,28 @@ def _fmt(value, unit: str = "", digits: int = 1) -> str:
 
 def _text(s: dict) -> str:
     f, r, m = s["figures"], s["ratios"], s["machine"]
-    lines = [f"machine: {m['cpu']}, {m['cores']} cores, {m['date']} (load {m['load_average']})",
-             f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)} (random states); "
-             f"median {_fmt(f['c_trajectory_median_us'], ' us', 2)}, p99 {_fmt(f['c_trajectory_p99_us'], ' us', 2)} (along a simulated run)",
-             f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us_random'], ' us', 2)} "
-             f"(random states; bare ctypes call {_fmt(f['python_raw_ctypes_median_us'], ' us', 2)}); median "
-             f"{_fmt(f['python_trajectory_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us'], ' us', 2)} (along the run)",
-             f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up {_fmt(r['speedup_vs_reference'], 'x')}",
-             f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)}), "
-             f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)}) on random states; "
-             f"Python {_fmt(f['daqp_hier_trajectory_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
-             f"C {_fmt(f['daqp_hier_trajectory_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)}) along the run",
-             f"pink solve_ik:             median {_fmt(f['pink_median_us'], ' us')}" + (f" ({s['pink_note']})" if s["pink_note"] else ""),
-             f"compile (bridge cached):   median {_fmt(f['compile_median_s'], ' s', 2)}; cold CLI process {_fmt(f['compile_cli_cold_s'], ' s', 2)}; "
-             f"bridge build {_fmt(f['bridge_build_fresh_s'] or f['bridge_build_first_run_s'], ' s')}",
-             f"memory: peak RSS {_fmt(f['peak_rss_kb'], ' kB', 0)}; allocations in {f['steps_counted']} steps: {f['allocations_in_loop']}",
-             "goals: " + ", ".join(f"{k} {'met' if g['met'] else 'MISSED' if g['met'] is False else 'n/a'}" for k, g in s["goals"].items())]
+    lines = [
+        f"machine: {m['cpu']}, {m['cores']} cores, {m['date']} (load {m['load_average']})",
+        f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)} (random states); "
+        f"median {_fmt(f['c_trajectory_median_us'], ' us', 2)}, p99 {_fmt(f['c_trajectory_p99_us'], ' us', 2)} (along a simulated run)",
+        f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us_random'], ' us', 2)} "
+        f"(random states; bare ctypes call {_fmt(f['python_raw_ctypes_median_us'], ' us', 2)}); median "
+        f"{_fmt(f['python_trajectory_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us'], ' us', 2)} (along the run)",
+        f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up {_fmt(r['speedup_vs_reference'], 'x')}",
+        f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)}), "
+        f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)}) on random states; "
+        f"Python {_fmt(f['daqp_hier_trajectory_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
+        f"C {_fmt(f['daqp_hier_trajectory_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)}) along the run",
+        f"pink solve_ik:             median {_fmt(f['pink_median_us'], ' us')}"
+        + (f" ({s['pink_note']})" if s["pink_note"] else ""),
+        f"compile (bridge cached):   median {_fmt(f['compile_median_s'], ' s', 2)}; cold CLI process {_fmt(f['compile_cli_cold_s'], ' s', 2)}; "
+        f"bridge build {_fmt(f['bridge_build_fresh_s'] or f['bridge_build_first_run_s'], ' s')}",
+        f"memory: peak RSS {_fmt(f['peak_rss_kb'], ' kB', 0)}; allocations in {f['steps_counted']} steps: {f['allocations_in_loop']}",
+        "goals: "
+        + ", ".join(
+            f"{k} {'met' if g['met'] else 'MISSED' if g['met'] is False else 'n/a'}" for k, g in s["goals"].items()
+        ),
+    ]
     return "\n".join(lines)
 
 
@@ -151,13 +185,15 @@ def render(summary: dict, history: list[dict]) -> None:
 def _plot(s: dict) -> None:
     f = s["figures"]
     fig, axes = plt.subplots(1, 3, figsize=(16, 5.2))
-    bars = [("compiled step\n(C, along a run)", f["c_trajectory_median_us"], f["c_trajectory_p99_us"]),
-            ("compiled step\n(C, random states)", f["c_median_us"], f["c_p99_us"]),
-            ("Controller.step\n(Python)", f["python_median_us"], f["python_p99_us"]),
-            ("DAQP hier.\n(C, no kin.)", f["daqp_hier_c_median_us"], f["daqp_hier_c_p99_us"]),
-            ("DAQP hier.\n(Python, no kin.)", f["daqp_hier_python_median_us"], f["daqp_hier_python_p99_us"]),
-            ("pink solve_ik\n(weighted)", f["pink_median_us"], f["pink_p99_us"]),
-            ("qpOASES cascade\n(reference)", f["reference_median_us"], f["reference_p99_us"])]
+    bars = [
+        ("compiled step\n(C, along a run)", f["c_trajectory_median_us"], f["c_trajectory_p99_us"]),
+        ("compiled step\n(C, random states)", f["c_median_us"], f["c_p99_us"]),
+        ("Controller.step\n(Python)", f["python_median_us"], f["python_p99_us"]),
+        ("DAQP hier.\n(C, no kin.)", f["daqp_hier_c_median_us"], f["daqp_hier_c_p99_us"]),
+        ("DAQP hier.\n(Python, no kin.)", f["daqp_hier_python_median_us"], f["daqp_hier_python_p99_us"]),
+        ("pink solve_ik\n(weighted)", f["pink_median_us"], f["pink_p99_us"]),
+        ("qpOASES cascade\n(reference)", f["reference_median_us"], f["reference_p99_us"]),
+    ]
     bars = [b for b in bars if b[1] is not None]
     ax = axes[0]
     x = range(len(bars))
@@ -194,7 +230,10 @@ def _plot(s: dict) -> None:
     else:
         ax.axis("off")
     m = s["machine"]
-    fig.suptitle(f"taskdsl benchmarks - {m['cpu']}, {m['cores']} cores, {m['date']}" + (" (quick)" if s["quick"] else ""), fontsize=10)
+    fig.suptitle(
+        f"taskdsl benchmarks - {m['cpu']}, {m['cores']} cores, {m['date']}" + (" (quick)" if s["quick"] else ""),
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(RESULTS / "summary.png", dpi=110)
     plt.close(fig)
@@ -239,7 +278,11 @@ def _readme(s: dict, history: list[dict]) -> None:
         row("reference cascade, p99", "reference_p99_us", " us", 0),
         row("DAQP hierarchical, daqp.solve from Python, median (no kinematics)", "daqp_hier_python_median_us", " us"),
         row("DAQP hierarchical, daqp_quadprog from C, median (no kinematics)", "daqp_hier_c_median_us", " us"),
-        row("DAQP hierarchical on the run's states, daqp.solve from Python, median", "daqp_hier_trajectory_python_median_us", " us"),
+        row(
+            "DAQP hierarchical on the run's states, daqp.solve from Python, median",
+            "daqp_hier_trajectory_python_median_us",
+            " us",
+        ),
         row("DAQP hierarchical on the run's states, from C, median", "daqp_hier_trajectory_c_median_us", " us"),
         row("pink solve_ik (weighted IK, not the same problem), median", "pink_median_us", " us", 0),
         row("compile to a built library (bridge cached), median", "compile_median_s", " s"),
@@ -297,6 +340,14 @@ def _readme(s: dict, history: list[dict]) -> None:
                 cells.append(f"{hit['median_us']:.1f} ({hit['rows']} rows)" if hit else "-")
             lines.append(f"| {lv} | " + " | ".join(cells) + " |")
     if s["profile_top"]:
-        lines += ["", "## Where the step's instructions go (callgrind, inclusive)", "", "| function | instructions per step | share |", "|---|---|---|"]
-        lines += [f"| `{p['function']}` | {p['instructions_per_step']} | {100 * p['share']:.1f}% |" for p in s["profile_top"]]
+        lines += [
+            "",
+            "## Where the step's instructions go (callgrind, inclusive)",
+            "",
+            "| function | instructions per step | share |",
+            "|---|---|---|",
+        ]
+        lines += [
+            f"| `{p['function']}` | {p['instructions_per_step']} | {100 * p['share']:.1f}% |" for p in s["profile_top"]
+        ]
     (RESULTS / "README.md").write_text("\n".join(lines) + "\n")

@@ -37,8 +37,10 @@ def chain_urdf(n: int, folder: Path) -> Path:
         )
         parent = f"link{i}"
     parts.append('  <link name="tool"/>')
-    parts.append(f'  <joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>'
-                 f'<origin xyz="0 0 {length:.6f}"/></joint>')
+    parts.append(
+        f'  <joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>'
+        f'<origin xyz="0 0 {length:.6f}"/></joint>'
+    )
     parts.append("</robot>\n")
     path = folder / f"chain{n}.urdf"
     path.write_text("\n".join(parts))
@@ -51,12 +53,46 @@ def _tasks(n: int) -> list[dict]:
     return [
         {"name": "tool_position", "type": "position", "frame": "tool", "target": [0.5, 0.1, 0.6], "gain": 3},
         {"name": "tool_orientation", "type": "orientation", "frame": "tool", "target": "initial", "gain": 3},
-        {"name": "mid_height", "type": "position", "frame": f"link{half}", "subspace": ["z"], "min": 0.3, "max": 0.9, "gain": 5},
-        {"name": "joint_range", "type": "joint_position", "subspace": [f"j{i}" for i in range(1, half + 1)],
-         "min": -1.5, "max": 1.5, "gain": 2},
-        {"name": "elbow_position", "type": "position", "frame": f"link{3 * n // 4 or 1}", "target": [0.3, 0.0, 0.5], "gain": 1},
-        {"name": "low_xy", "type": "position", "frame": f"link{quarter}", "subspace": ["x", "y"], "min": -0.2, "max": 0.2, "gain": 2},
-        {"name": "wrist_zero", "type": "joint_position", "subspace": [f"j{i}" for i in range(n - 2, n + 1)], "target": 0, "gain": 1},
+        {
+            "name": "mid_height",
+            "type": "position",
+            "frame": f"link{half}",
+            "subspace": ["z"],
+            "min": 0.3,
+            "max": 0.9,
+            "gain": 5,
+        },
+        {
+            "name": "joint_range",
+            "type": "joint_position",
+            "subspace": [f"j{i}" for i in range(1, half + 1)],
+            "min": -1.5,
+            "max": 1.5,
+            "gain": 2,
+        },
+        {
+            "name": "elbow_position",
+            "type": "position",
+            "frame": f"link{3 * n // 4 or 1}",
+            "target": [0.3, 0.0, 0.5],
+            "gain": 1,
+        },
+        {
+            "name": "low_xy",
+            "type": "position",
+            "frame": f"link{quarter}",
+            "subspace": ["x", "y"],
+            "min": -0.2,
+            "max": 0.2,
+            "gain": 2,
+        },
+        {
+            "name": "wrist_zero",
+            "type": "joint_position",
+            "subspace": [f"j{i}" for i in range(n - 2, n + 1)],
+            "target": 0,
+            "gain": 1,
+        },
     ]
 
 
@@ -69,7 +105,12 @@ def chain_spec(urdf: Path, n: int, levels: int, folder: Path) -> Path:
         "name": f"chain{n}_levels{levels}",
         "robot": {"urdf": str(urdf)},
         "controller": {"rate": "500 Hz", "stiffness": "200 Nm/rad", "regularization": 0.01, "strategy": "cascade"},
-        "limits": {"position": ["-120 deg", "120 deg"], "velocity": "20 deg/s", "acceleration": "1000 deg/s^2", "torque": "15 Nm"},
+        "limits": {
+            "position": ["-120 deg", "120 deg"],
+            "velocity": "20 deg/s",
+            "acceleration": "1000 deg/s^2",
+            "torque": "15 Nm",
+        },
         "tasks": tasks,
     }
     path = folder / f"chain{n}_levels{levels}.yaml"

@@ -60,10 +60,29 @@ def build_library(folder: Path, prefix: str, library: str) -> Path:
     cc = compiler()
     daqp = daqp_library()
     try:
-        run_compiler([cc, *CFLAGS, "-shared", "-I", ".", "-I", "daqp/include", "-o", library, f"{prefix}.c", f"{prefix}_problem.c", str(daqp), "-lm"], folder)
+        run_compiler(
+            [
+                cc,
+                *CFLAGS,
+                "-shared",
+                "-I",
+                ".",
+                "-I",
+                "daqp/include",
+                "-o",
+                library,
+                f"{prefix}.c",
+                f"{prefix}_problem.c",
+                str(daqp),
+                "-lm",
+            ],
+            folder,
+        )
     except CompileError as exc:
-        raise CompileError(f"{exc}\n(the cached DAQP library linked here is {daqp}; if the error points at it, "
-                           f"delete {daqp.parent} and taskdsl rebuilds it)") from None
+        raise CompileError(
+            f"{exc}\n(the cached DAQP library linked here is {daqp}; if the error points at it, "
+            f"delete {daqp.parent} and taskdsl rebuilds it)"
+        ) from None
     return folder / library
 
 

@@ -79,7 +79,9 @@ def sources_digest() -> str:
     taskdsl of the same version must not reuse an old build)."""
     digest = hashlib.sha256()
     codegen, package = codegen_dir(), Path(__file__).resolve().parent.parent
-    inputs = [(codegen, path) for path in [*(codegen / "templates").glob("*"), *(codegen / "third_party" / "daqp").rglob("*")]]
+    inputs = [
+        (codegen, path) for path in [*(codegen / "templates").glob("*"), *(codegen / "third_party" / "daqp").rglob("*")]
+    ]
     inputs += [(package, path) for path in package.rglob("*.py")]
     for base, path in sorted(inputs):
         if path.is_file():
@@ -90,7 +92,13 @@ def sources_digest() -> str:
 
 def spec_digest(spec, robot_digest: str, solver: str) -> str:
     payload = json.dumps(
-        {"spec": canonical(spec), "robot": robot_digest, "solver": solver, "taskdsl": __version__, "sources": sources_digest()},
+        {
+            "spec": canonical(spec),
+            "robot": robot_digest,
+            "solver": solver,
+            "taskdsl": __version__,
+            "sources": sources_digest(),
+        },
         sort_keys=True,
     )
     return hashlib.sha256(payload.encode()).hexdigest()
@@ -118,10 +126,18 @@ STATUS_CODES: tuple[tuple[str, int, str], ...] = (
     ("NONFINITE_INPUT", -1, "non-finite input"),
     ("NONFINITE_TASK_DATA", -2, "non-finite task data"),
     ("NONFINITE_COMMAND", -3, "non-finite command (the solve overflowed)"),
-    ("INVALID_LIMITS", -4, "empty hard bounds (a negative velocity, acceleration or torque limit, or position lower > upper)"),
+    (
+        "INVALID_LIMITS",
+        -4,
+        "empty hard bounds (a negative velocity, acceleration or torque limit, or position lower > upper)",
+    ),
     ("NEGATIVE_GAIN", -5, "negative stiffness or gain"),
     ("NULL_ARGUMENT", -6, "NULL argument"),
-    ("ACCELERATION_LIMIT_BROKEN", -7, "acceleration limit broken to keep the position and torque limits (command kept)"),
+    (
+        "ACCELERATION_LIMIT_BROKEN",
+        -7,
+        "acceleration limit broken to keep the position and torque limits (command kept)",
+    ),
     ("CLIPPED_TO_JOINT_BOUNDS", -8, "command outside the joint safety bounds, clipped to them"),
 )
 
@@ -146,7 +162,11 @@ def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, librar
         "inputs": [
             {"name": "q", "size": hierarchy.n, "meaning": "measured joint positions (rad)"},
             {"name": "q_v", "size": hierarchy.n, "meaning": "virtual set points of the impedance (rad)"},
-            {"name": "qdot_prev", "size": hierarchy.n, "meaning": "previous qdot_v (rad/s), for the acceleration limit"},
+            {
+                "name": "qdot_prev",
+                "size": hierarchy.n,
+                "meaning": "previous qdot_v (rad/s), for the acceleration limit",
+            },
             {"name": "p", "size": hierarchy.parameters.size, "meaning": "runtime parameters, see 'parameters'"},
         ],
         "outputs": [
@@ -165,11 +185,27 @@ def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, librar
         ],
         "parameters": [p.manifest() for p in hierarchy.parameters.parameters],
         "levels": [
-            {"index": level.index, "priority": level.priority, "tasks": list(level.tasks), "offset": level.offset, "dim": level.dim, "weights": list(level.weights)}
+            {
+                "index": level.index,
+                "priority": level.priority,
+                "tasks": list(level.tasks),
+                "offset": level.offset,
+                "dim": level.dim,
+                "weights": list(level.weights),
+            }
             for level in hierarchy.levels
         ],
         "tasks": [
-            {"name": t.name, "type": t.type, "priority": t.priority, "level": t.level, "offset": t.offset, "dim": t.dim, "rows": list(t.row_names), "weight": t.weight}
+            {
+                "name": t.name,
+                "type": t.type,
+                "priority": t.priority,
+                "level": t.level,
+                "offset": t.offset,
+                "dim": t.dim,
+                "rows": list(t.row_names),
+                "weight": t.weight,
+            }
             for t in hierarchy.tasks
         ],
         "status_codes": {**{str(value): meaning for _, value, meaning in STATUS_CODES}, "k>0": "QP of level k failed"},
@@ -210,14 +246,21 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "levels_alloc": max(len(hierarchy.levels), 1),
         "tasks": hierarchy.tasks,
         # per level, the indices of its tasks in `tasks` (= the manifest's "tasks")
-        "level_task_indices": [[i for i, t in enumerate(hierarchy.tasks) if t.level == level.index] for level in hierarchy.levels],
+        "level_task_indices": [
+            [i for i, t in enumerate(hierarchy.tasks) if t.level == level.index] for level in hierarchy.levels
+        ],
         "period": repr(hierarchy.period),
         "shift_tol": repr(SHIFT_TOL),
         "defaults": _c_list(hierarchy.parameters.defaults()),
         "weights": _c_list(weights),
-        "sz_arg": problem.sz_arg(), "sz_res": problem.sz_res(), "sz_iw": problem.sz_iw(), "sz_w": problem.sz_w(),
-        "sz_arg_initial": initial.sz_arg(), "sz_res_initial": initial.sz_res(),
-        "sz_iw_initial": initial.sz_iw(), "sz_w_initial": initial.sz_w(),
+        "sz_arg": problem.sz_arg(),
+        "sz_res": problem.sz_res(),
+        "sz_iw": problem.sz_iw(),
+        "sz_w": problem.sz_w(),
+        "sz_arg_initial": initial.sz_arg(),
+        "sz_res_initial": initial.sz_res(),
+        "sz_iw_initial": initial.sz_iw(),
+        "sz_w_initial": initial.sz_w(),
         "q0": _c_list(np.zeros(hierarchy.n)),
         "steps": 1000,
         "build_command": build_command(prefix, "example"),
@@ -225,8 +268,12 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         # name -> offset of every runtime parameter block in p (reverse_priority: its buffers).
         "parameter_offsets": offsets,
         # Offsets in p of the diagonal entries of every task's gain matrix (the guard checks >= 0).
-        "gain_diagonal": [offsets[f"{t.name}.gain"] + i * (t.dim + 1) for t in hierarchy.tasks
-                          if f"{t.name}.gain" in offsets for i in range(t.dim)],
+        "gain_diagonal": [
+            offsets[f"{t.name}.gain"] + i * (t.dim + 1)
+            for t in hierarchy.tasks
+            if f"{t.name}.gain" in offsets
+            for i in range(t.dim)
+        ],
     }
     environment = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(codegen_dir() / "templates")),
@@ -235,7 +282,11 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         autoescape=False,
     )
     environment.filters["c_string"] = c_string
-    outputs = {"controller.h.j2": f"{prefix}.h", hierarchy.strategy.template: f"{prefix}.c", "example_main.c.j2": "example_main.c"}
+    outputs = {
+        "controller.h.j2": f"{prefix}.h",
+        hierarchy.strategy.template: f"{prefix}.c",
+        "example_main.c.j2": "example_main.c",
+    }
     for template, filename in outputs.items():
         (folder / filename).write_text(environment.get_template(template).render(**context))
 

@@ -96,7 +96,7 @@ def _apply(alpha: np.ndarray, index: dict[str, int], relation: PriorityRelation)
         alpha[b, a], alpha[a, b] = relation.alpha, 1.0 - relation.alpha
         return
     for k, higher in enumerate(names):
-        for lower in names[k + 1:]:
+        for lower in names[k + 1 :]:
             h, low = index[higher], index[lower]
             if relation.kind == "equal":
                 alpha[h, low] = alpha[low, h] = 0.0
@@ -195,7 +195,10 @@ def add_parameters(spec: Spec, parameters: ParameterTable) -> None:
     defaults = {p.name: p.default.ravel() for p in parameters.parameters}
     for task in spec.tasks:
         if task.target is None:  # a range task
-            parameters.add(task.name + ACTIVATION_SUFFIX, activation_buffers(defaults[task.name + ".min"], defaults[task.name + ".max"]))
+            parameters.add(
+                task.name + ACTIVATION_SUFFIX,
+                activation_buffers(defaults[task.name + ".min"], defaults[task.name + ".max"]),
+            )
 
 
 #: Per row of a range task: the parameter with its activation buffer beta (task units).

@@ -36,7 +36,17 @@ SHIFT_TOL = 2e-9
 DEFAULT_ACCELERATION = 100.0
 
 PROBLEM_INPUTS = ("q", "q_v", "qdot_prev", "p")
-PROBLEM_OUTPUTS = ("A", "vel_lower", "vel_upper", "qdot_lower", "qdot_upper", "sigma", "sigma_lower", "sigma_upper", "rho")
+PROBLEM_OUTPUTS = (
+    "A",
+    "vel_lower",
+    "vel_upper",
+    "qdot_lower",
+    "qdot_upper",
+    "sigma",
+    "sigma_lower",
+    "sigma_upper",
+    "rho",
+)
 
 
 @dataclass(frozen=True)
@@ -103,7 +113,9 @@ def _per_joint(values, n: int, what: str, loc) -> np.ndarray:
 def strategy_of(spec: Spec) -> Strategy:
     name = spec.controller.strategy
     if name not in STRATEGIES:
-        raise SpecError(f"strategy '{name}' is not available; available: {', '.join(STRATEGIES)}", spec.controller.where("strategy"))
+        raise SpecError(
+            f"strategy '{name}' is not available; available: {', '.join(STRATEGIES)}", spec.controller.where("strategy")
+        )
     return STRATEGIES[name]
 
 
@@ -115,7 +127,9 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
     strategy.check(spec)
     parameters = ParameterTable()
     rho = parameters.add("controller.regularization", controller.regularization)
-    stiffness = parameters.add("controller.stiffness", _per_joint(controller.stiffness, n, "controller.stiffness", controller.loc))
+    stiffness = parameters.add(
+        "controller.stiffness", _per_joint(controller.stiffness, n, "controller.stiffness", controller.loc)
+    )
     if limits.position is not None:
         lower_default = _per_joint(limits.position[0], n, "limits.position (lower)", limits.loc)
         upper_default = _per_joint(limits.position[1], n, "limits.position (upper)", limits.loc)
@@ -123,9 +137,22 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         lower_default, upper_default = robot.position_lower, robot.position_upper
     q_lower = parameters.add("limits.position_lower", lower_default)
     q_upper = parameters.add("limits.position_upper", upper_default)
-    velocity = parameters.add("limits.velocity", _per_joint(limits.velocity, n, "limits.velocity", limits.loc) if limits.velocity is not None else robot.velocity_limit)
-    acceleration = parameters.add("limits.acceleration", _per_joint(limits.acceleration, n, "limits.acceleration", limits.loc) if limits.acceleration is not None else np.full(n, DEFAULT_ACCELERATION))
-    torque = parameters.add("limits.torque", _per_joint(limits.torque, n, "limits.torque", limits.loc) if limits.torque is not None else robot.torque_limit)
+    velocity = parameters.add(
+        "limits.velocity",
+        _per_joint(limits.velocity, n, "limits.velocity", limits.loc)
+        if limits.velocity is not None
+        else robot.velocity_limit,
+    )
+    acceleration = parameters.add(
+        "limits.acceleration",
+        _per_joint(limits.acceleration, n, "limits.acceleration", limits.loc)
+        if limits.acceleration is not None
+        else np.full(n, DEFAULT_ACCELERATION),
+    )
+    torque = parameters.add(
+        "limits.torque",
+        _per_joint(limits.torque, n, "limits.torque", limits.loc) if limits.torque is not None else robot.torque_limit,
+    )
 
     context = make_context(robot, kinematics, parameters, stiffness, spec.source or "<spec>")
     bound = bind_tasks(spec, robot, kinematics, context)
@@ -148,24 +175,36 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
             weights += [row.weight] * row.dim
             offset += row.dim
             ordered.append(row)
-        levels.append(LevelLayout(index, priority, tuple(r.name for r in members), start, offset - start, tuple(weights)))
+        levels.append(
+            LevelLayout(index, priority, tuple(r.name for r in members), start, offset - start, tuple(weights))
+        )
 
     q, q_v = context.q, context.q_v
     qdot_prev = ca.SX.sym("qdot_prev", n)
     p = parameters.vector()
-    qdot_lower, qdot_upper = joint_velocity_bounds(q, q_v, qdot_prev, 1.0 / controller.rate, stiffness, q_lower, q_upper, velocity, acceleration, torque)
+    qdot_lower, qdot_upper = joint_velocity_bounds(
+        q, q_v, qdot_prev, 1.0 / controller.rate, stiffness, q_lower, q_upper, velocity, acceleration, torque
+    )
 
     def stack(attribute: str) -> ca.SX:
         return ca.vertcat(*[getattr(row, attribute) for row in ordered]) if ordered else ca.SX(0, 1)
 
     jacobian = ca.vertcat(*[row.jacobian for row in ordered]) if ordered else ca.SX(0, n)
     outputs = [
-        ca.densify(jacobian), ca.densify(stack("velocity_lower")), ca.densify(stack("velocity_upper")),
-        ca.densify(qdot_lower), ca.densify(qdot_upper), ca.densify(stack("value")),
-        ca.densify(stack("lower")), ca.densify(stack("upper")), ca.fmax(rho, RHO_MIN),
+        ca.densify(jacobian),
+        ca.densify(stack("velocity_lower")),
+        ca.densify(stack("velocity_upper")),
+        ca.densify(qdot_lower),
+        ca.densify(qdot_upper),
+        ca.densify(stack("value")),
+        ca.densify(stack("lower")),
+        ca.densify(stack("upper")),
+        ca.fmax(rho, RHO_MIN),
     ]
     # cse: frames used by several tasks are inlined once per use; merge the common parts.
-    problem = ca.Function("problem", [q, q_v, qdot_prev, p], outputs, list(PROBLEM_INPUTS), list(PROBLEM_OUTPUTS), {"cse": True})
+    problem = ca.Function(
+        "problem", [q, q_v, qdot_prev, p], outputs, list(PROBLEM_INPUTS), list(PROBLEM_OUTPUTS), {"cse": True}
+    )
 
     # p_out = p with the `initial` blocks replaced by their value at q = q_v = q0.
     q0 = ca.SX.sym("q0", n)
@@ -177,4 +216,14 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
     filled = ca.substitute(ca.vertcat(*blocks), ca.vertcat(q, q_v), ca.vertcat(q0, q0)) if blocks else p
     initial = ca.Function("initial", [q0, p], [ca.densify(filled)], ["q0", "p"], ["p_initial"])
 
-    return Hierarchy(spec.name, robot.joint_names, controller.rate, strategy, tuple(levels), tuple(tasks), parameters, problem, initial)
+    return Hierarchy(
+        spec.name,
+        robot.joint_names,
+        controller.rate,
+        strategy,
+        tuple(levels),
+        tuple(tasks),
+        parameters,
+        problem,
+        initial,
+    )

@@ -136,7 +136,9 @@ def joint_buffers(settings: ReversePrioritySpec, acceleration: np.ndarray, perio
     return np.full(step.shape, float(settings.joint_buffer))
 
 
-def check_joint_buffer(settings: ReversePrioritySpec, acceleration: np.ndarray, period: float, joint_names: tuple[str, ...] | None = None) -> None:
+def check_joint_buffer(
+    settings: ReversePrioritySpec, acceleration: np.ndarray, period: float, joint_names: tuple[str, ...] | None = None
+) -> None:
     """Refuses an explicit ``joint_buffer`` that is not below a_max T for every joint (see :func:`joint_buffers`)."""
     if settings.joint_buffer is None:
         return

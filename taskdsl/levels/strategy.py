@@ -51,6 +51,6 @@ def register(strategy: Strategy) -> Strategy:
 register(Strategy("cascade", "cascade.c.j2"))
 
 # The other strategies register themselves (one import line each, after the registry exists).
+from taskdsl.levels import ghc as _ghc  # noqa: E402,F401
 from taskdsl.levels import hqp as _hqp  # noqa: E402,F401
 from taskdsl.levels import reverse_priority as _reverse_priority  # noqa: E402,F401
-from taskdsl.levels import ghc as _ghc  # noqa: E402,F401

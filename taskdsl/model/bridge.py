@@ -140,11 +140,19 @@ def _compile_command(source: Path, exe: Path) -> list[str]:
     prefix, casadi_dir = _wheel_dirs()
     lib = prefix / "lib"
     return [
-        CXX, *CXXFLAGS,
-        f"-I{prefix / 'include'}", f"-I{casadi_dir / 'include'}", f"-I{casadi_dir / 'include' / 'eigen3'}",
-        str(source), "-o", str(exe),
-        f"-L{lib}", f"-L{casadi_dir}", *LIBS,
-        f"-Wl,-rpath,{lib}", f"-Wl,-rpath,{casadi_dir}",
+        CXX,
+        *CXXFLAGS,
+        f"-I{prefix / 'include'}",
+        f"-I{casadi_dir / 'include'}",
+        f"-I{casadi_dir / 'include' / 'eigen3'}",
+        str(source),
+        "-o",
+        str(exe),
+        f"-L{lib}",
+        f"-L{casadi_dir}",
+        *LIBS,
+        f"-Wl,-rpath,{lib}",
+        f"-Wl,-rpath,{casadi_dir}",
     ]
 
 
@@ -174,13 +182,14 @@ def ensure_bridge() -> Path:
 
     def build(tmp: Path) -> None:
         source = codegen_dir() / "bridge" / BRIDGE_SOURCE
-        print("taskdsl: building the Pinocchio-casadi bridge (one time, about 2 minutes)...", file=sys.stderr, flush=True)
+        print(
+            "taskdsl: building the Pinocchio-casadi bridge (one time, about 2 minutes)...", file=sys.stderr, flush=True
+        )
         start = time.monotonic()
         proc = subprocess.run(_compile_command(source, tmp / BRIDGE_EXE), capture_output=True, text=True, check=False)
         if proc.returncode != 0:
             raise ToolchainError(
-                f"building the Pinocchio-casadi bridge failed ({CXX} exit {proc.returncode}):\n"
-                + _tail(proc.stderr)
+                f"building the Pinocchio-casadi bridge failed ({CXX} exit {proc.returncode}):\n" + _tail(proc.stderr)
             )
         (tmp / "build.log").write_text(
             f"{' '.join(_compile_command(source, Path(BRIDGE_EXE)))}\n"
@@ -235,8 +244,12 @@ def _run_bridge(exe: Path, model: pin.Model, model_bin: Path, out_dir: Path) -> 
     what = f"the Pinocchio-casadi bridge ({exe})"
     try:
         proc = subprocess.run(
-            [str(exe), str(model_bin), str(out_dir)], capture_output=True, text=True, check=False,
-            timeout=BRIDGE_TIMEOUT, preexec_fn=_limit_memory,
+            [str(exe), str(model_bin), str(out_dir)],
+            capture_output=True,
+            text=True,
+            check=False,
+            timeout=BRIDGE_TIMEOUT,
+            preexec_fn=_limit_memory,
         )
     except subprocess.TimeoutExpired:
         raise ToolchainError(
@@ -244,7 +257,9 @@ def _run_bridge(exe: Path, model: pin.Model, model_bin: Path, out_dir: Path) -> 
             f"{model.nframes} frames)"
         ) from None
     except OSError as exc:
-        raise ToolchainError(f"{what} cannot be run ({exc.strerror or exc}); delete {exe.parent} (taskdsl rebuilds it)") from None
+        raise ToolchainError(
+            f"{what} cannot be run ({exc.strerror or exc}); delete {exe.parent} (taskdsl rebuilds it)"
+        ) from None
     if proc.returncode == 0:
         return
     limit = f"{BRIDGE_MEMORY_LIMIT / 2**20:.0f} MiB"
@@ -256,7 +271,8 @@ def _run_bridge(exe: Path, model: pin.Model, model_bin: Path, out_dir: Path) -> 
         )
     status = f"signal {signal.Signals(-proc.returncode).name}" if proc.returncode < 0 else f"exit {proc.returncode}"
     raise ToolchainError(
-        f"{what} failed on model '{model.name}' ({status}, memory limit {limit}):\n" + (_tail(proc.stderr) or "(no output)")
+        f"{what} failed on model '{model.name}' ({status}, memory limit {limit}):\n"
+        + (_tail(proc.stderr) or "(no output)")
     )
 
 
@@ -281,9 +297,13 @@ def _functions_from_bridge(model: pin.Model, digest: str) -> dict[str, casadi.Fu
         try:
             functions[name] = casadi.StringDeserializer(text).unpack()
         except RuntimeError as exc:
-            raise ToolchainError(f"cannot load {name}.casadi of the build cache entry {final} ({exc}); delete that folder and run again") from None
+            raise ToolchainError(
+                f"cannot load {name}.casadi of the build cache entry {final} ({exc}); delete that folder and run again"
+            ) from None
         if not isinstance(functions[name], casadi.Function) or functions[name].name() != name:
-            raise ToolchainError(f"{name}.casadi in the build cache entry {final} holds something else; delete that folder and run again")
+            raise ToolchainError(
+                f"{name}.casadi in the build cache entry {final} holds something else; delete that folder and run again"
+            )
     return functions
 
 

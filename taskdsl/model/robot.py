@@ -40,8 +40,14 @@ BUILTIN_ROBOTS: dict[str, tuple[str, float]] = {
 # JointModelRUB* with nq = 2 != nv, which the controllers do not support.
 _SUPPORTED_JOINTS = frozenset(
     {
-        "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
-        "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
+        "JointModelRX",
+        "JointModelRY",
+        "JointModelRZ",
+        "JointModelRevoluteUnaligned",
+        "JointModelPX",
+        "JointModelPY",
+        "JointModelPZ",
+        "JointModelPrismaticUnaligned",
     }
 )
 
@@ -204,7 +210,9 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
     except ET.ParseError as exc:
         raise SpecError(_alternatives(f"robot file '{path}' is not valid XML ({exc})"), loc) from None
     if root.tag != "robot":
-        raise SpecError(_alternatives(f"robot file '{path}' is not a URDF (top element <{root.tag}>, expected <robot>)"), loc)
+        raise SpecError(
+            _alternatives(f"robot file '{path}' is not a URDF (top element <{root.tag}>, expected <robot>)"), loc
+        )
     _check_size(root, path, loc)
     try:
         # From the bytes checked above, not the path again (which could now name a FIFO).

@@ -55,17 +55,29 @@ def scene_robot_diagnostics(spec: Spec, robot: Robot, control_rate: float | None
         out += exc.diagnostics
     out += _control_period(scene, scene_loc, control_rate)
     if scene.tool is not None and scene.tool.frame not in robot.frame_names:
-        out.append(Diagnostic(where(scene.tool, "frame", scene_loc),
-                              f"unknown tool frame '{scene.tool.frame}'; available: {', '.join(robot.frame_names)}"))
+        out.append(
+            Diagnostic(
+                where(scene.tool, "frame", scene_loc),
+                f"unknown tool frame '{scene.tool.frame}'; available: {', '.join(robot.frame_names)}",
+            )
+        )
     taken = RESERVED_NAMES + tuple(robot.body_names)
     for obstacle in scene.obstacles:
         if obstacle.name in taken:
-            out.append(Diagnostic(where(obstacle, "name", scene_loc),
-                                  f"obstacle name '{obstacle.name}' is taken by the scene or the robot ({', '.join(taken)}); choose another"))
+            out.append(
+                Diagnostic(
+                    where(obstacle, "name", scene_loc),
+                    f"obstacle name '{obstacle.name}' is taken by the scene or the robot ({', '.join(taken)}); choose another",
+                )
+            )
     for disturbance in scene.disturbances:
         if disturbance.body not in robot.body_names:
-            out.append(Diagnostic(where(disturbance, "body", scene_loc),
-                                  f"unknown disturbance body '{disturbance.body}'; available: {', '.join(robot.body_names)}"))
+            out.append(
+                Diagnostic(
+                    where(disturbance, "body", scene_loc),
+                    f"unknown disturbance body '{disturbance.body}'; available: {', '.join(robot.body_names)}",
+                )
+            )
     return out
 
 
@@ -84,12 +96,14 @@ def initial_configuration(spec: Spec, robot: Robot) -> np.ndarray:
     if q0.size == 1:
         q0 = np.full(n, float(q0[0]))
     if q0.shape != (n,):
-        raise SpecError(f"scene.initial has {q0.size} values; the robot has {n} joints ({', '.join(robot.joint_names)})", located)
+        raise SpecError(
+            f"scene.initial has {q0.size} values; the robot has {n} joints ({', '.join(robot.joint_names)})", located
+        )
     if not np.all(np.isfinite(q0)):
         raise SpecError("scene.initial must be finite", located)
     bad = [
         f"{name} = {math.degrees(v):.1f} deg not in [{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
-        for name, v, lo, hi in zip(robot.joint_names, q0, robot.position_lower, robot.position_upper)
+        for name, v, lo, hi in zip(robot.joint_names, q0, robot.position_lower, robot.position_upper, strict=False)
         if not lo <= v <= hi
     ]
     if bad:

@@ -58,10 +58,14 @@ def _load_library(folder: Path, manifest: dict) -> ctypes.CDLL:
         library = ctypes.CDLL(str(path))
         built = (ctypes.c_char * 65).in_dll(library, f"{manifest['prefix']}_spec_digest").value.decode()
     except (OSError, ValueError) as exc:
-        raise TaskdslError(f"{path}: cannot be loaded as a taskdsl controller ({exc}); compile the spec again") from None
+        raise TaskdslError(
+            f"{path}: cannot be loaded as a taskdsl controller ({exc}); compile the spec again"
+        ) from None
     if built != manifest["spec_digest"]:
-        raise TaskdslError(f"{path}: the loaded library is build {built[:16]}, the manifest says {manifest['spec_digest'][:16]} "
-                           "(a library of this path was loaded earlier in this process); load it in a new process")
+        raise TaskdslError(
+            f"{path}: the loaded library is build {built[:16]}, the manifest says {manifest['spec_digest'][:16]} "
+            "(a library of this path was loaded earlier in this process); load it in a new process"
+        )
     return library
 
 
@@ -97,7 +101,7 @@ class StepResult:
     @property
     def _ints(self) -> np.ndarray:
         layout = self._layout
-        return self._words.view(np.intc)[2 * layout.doubles: 2 * layout.doubles + layout.levels_alloc + 2]
+        return self._words.view(np.intc)[2 * layout.doubles : 2 * layout.doubles + layout.levels_alloc + 2]
 
     def _field(self, name: str) -> np.ndarray:
         start, stop = self._layout.slices[name]
@@ -138,7 +142,7 @@ class StepResult:
     def slacks(self) -> tuple[np.ndarray, ...]:
         """The slack of each level's own rows."""
         slack = self.slack
-        return tuple(slack[lv["offset"]: lv["offset"] + lv["dim"]] for lv in self._layout.manifest["levels"])
+        return tuple(slack[lv["offset"] : lv["offset"] + lv["dim"]] for lv in self._layout.manifest["levels"])
 
     @property
     def tasks(self) -> dict[str, TaskValue]:
@@ -165,7 +169,11 @@ class OutputLayout:
         n, rows = int(manifest["n"]), int(manifest["rows"])
         rows_alloc, levels = max(rows, 1), len(manifest["levels"])
         slices, offset = {}, 0
-        for name, size, used in [("qdot_v", n, n)] + [(f, rows_alloc, rows) for f in _ROW_FIELDS] + [("qdot_lower", n, n), ("qdot_upper", n, n)]:
+        for name, size, used in (
+            [("qdot_v", n, n)]
+            + [(f, rows_alloc, rows) for f in _ROW_FIELDS]
+            + [("qdot_lower", n, n), ("qdot_upper", n, n)]
+        ):
             slices[name] = (offset, offset + used)
             offset += size
         return cls(manifest, slices, offset, levels, max(levels, 1))
@@ -243,7 +251,9 @@ class Controller:
         self._layout = self.output_layout = OutputLayout.of(m)
         self._out_words = np.frombuffer(self._out, dtype=np.float64)  # the whole struct (a multiple of 8 bytes)
         self._out_doubles = self._out_words[: self._layout.doubles]
-        self._out_ints = np.frombuffer(self._out, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles)
+        self._out_ints = np.frombuffer(
+            self._out, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles
+        )
         # Inputs live in fixed buffers whose addresses are bound into the call once: asking
         # numpy for an address, or ctypes converting one, costs microseconds per step.
         self._q, self._q_v, self._qdot = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
@@ -260,8 +270,14 @@ class Controller:
 
     def _bound_step(self, params: np.ndarray):
         """``<prefix>_step_call`` with its argument struct filled once (one pointer per call)."""
-        call = _Call(self._workspace, self._q.ctypes.data, self._q_v.ctypes.data, self._qdot.ctypes.data,
-                     params.ctypes.data, self._out_address)
+        call = _Call(
+            self._workspace,
+            self._q.ctypes.data,
+            self._q_v.ctypes.data,
+            self._qdot.ctypes.data,
+            params.ctypes.data,
+            self._out_address,
+        )
         self._calls.append(call)  # the struct must outlive the partial that points to it
         return functools.partial(self._step_call, ctypes.c_void_p(ctypes.addressof(call)))
 
@@ -315,7 +331,7 @@ class Controller:
 
     def parameter(self, name: str) -> np.ndarray:
         p = self._params_by_name[name]
-        block = self.params[p["offset"]: p["offset"] + p["shape"][0] * p["shape"][1]]
+        block = self.params[p["offset"] : p["offset"] + p["shape"][0] * p["shape"][1]]
         return block.reshape(p["shape"], order="F")
 
     def set_parameter(self, name: str, value) -> None:
@@ -326,7 +342,9 @@ class Controller:
         shape = tuple(p["shape"])
         value = np.asarray(value)
         if value.dtype.kind not in _REAL_KINDS:
-            raise ValueError(f"parameter '{name}' takes real numbers (shape {shape}, or a scalar); got {value.dtype} values")
+            raise ValueError(
+                f"parameter '{name}' takes real numbers (shape {shape}, or a scalar); got {value.dtype} values"
+            )
         value = value.astype(float)
         # A vector or matrix of the block's size is taken as it is (matrices column-major in
         # p); anything else, a scalar in particular, is broadcast to the block's shape.
@@ -338,9 +356,11 @@ class Controller:
             try:
                 block = np.broadcast_to(value, shape).reshape(-1, order="F")
             except ValueError:
-                raise ValueError(f"parameter '{name}' takes shape {shape} ({size} values, or one broadcast to it); got shape {value.shape}") from None
+                raise ValueError(
+                    f"parameter '{name}' takes shape {shape} ({size} values, or one broadcast to it); got shape {value.shape}"
+                ) from None
         with self._exclusive():
-            self.params[p["offset"]: p["offset"] + size] = block
+            self.params[p["offset"] : p["offset"] + size] = block
 
     @property
     def params(self) -> np.ndarray:

@@ -48,7 +48,9 @@ class ReferenceSolver:
         nvar = n + dim
         if self.method == "qpoases":
             options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
-            return ca.conic("level", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows, nvar)}, options)
+            return ca.conic(
+                "level", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows, nvar)}, options
+            )
         x = ca.SX.sym("x", nvar)
         h = ca.SX.sym("h", nvar)  # diagonal of the Hessian
         c = ca.SX.sym("c", rows, nvar)
@@ -68,14 +70,14 @@ class ReferenceSolver:
         shift_lower, shift_upper = np.zeros(h.rows), np.zeros(h.rows)
         slack = np.zeros(h.rows)
         qdot = np.clip(np.zeros(n), qdot_lower, qdot_upper)
-        for level, solver in zip(h.levels, self._solvers):
+        for level, solver in zip(h.levels, self._solvers, strict=False):
             rows = level.offset + level.dim
             k = level.dim
             C = np.zeros((rows, n + k))
             C[:, :n] = A[:rows]
-            C[level.offset:, n:] = -np.eye(k)
-            lba = np.concatenate([shift_lower[: level.offset], vel_lower[level.offset: rows]])
-            uba = np.concatenate([shift_upper[: level.offset], vel_upper[level.offset: rows]])
+            C[level.offset :, n:] = -np.eye(k)
+            lba = np.concatenate([shift_lower[: level.offset], vel_lower[level.offset : rows]])
+            uba = np.concatenate([shift_upper[: level.offset], vel_upper[level.offset : rows]])
             hess = np.concatenate([np.full(n, rho), np.asarray(level.weights)])
             lbx = np.concatenate([qdot_lower, np.full(k, -np.inf)])
             ubx = np.concatenate([qdot_upper, np.full(k, np.inf)])
@@ -83,9 +85,13 @@ class ReferenceSolver:
             if self.method == "qpoases":
                 sol = solver(h=np.diag(hess), g=np.zeros(n + k), a=C, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
             else:
-                sol = solver(x0=np.zeros(n + k), p=np.concatenate([hess, C.ravel(order="F")]), lbg=lba, ubg=uba, lbx=lbx, ubx=ubx)
+                sol = solver(
+                    x0=np.zeros(n + k), p=np.concatenate([hess, C.ravel(order="F")]), lbg=lba, ubg=uba, lbx=lbx, ubx=ubx
+                )
             if not solver.stats()["success"]:
-                return ReferenceResult(np.clip(np.zeros(n), qdot_lower, qdot_upper), slack, level.index + 1, sigma, qdot_lower, qdot_upper)
+                return ReferenceResult(
+                    np.clip(np.zeros(n), qdot_lower, qdot_upper), slack, level.index + 1, sigma, qdot_lower, qdot_upper
+                )
             qdot = np.clip(np.array(sol["x"]).ravel()[:n], qdot_lower, qdot_upper)
             own = slice(level.offset, rows)
             achieved = A[own] @ qdot

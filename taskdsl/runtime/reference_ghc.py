@@ -49,7 +49,7 @@ def generalized_projector(A: np.ndarray, row_alpha: np.ndarray, tolerance: float
             weights.append(float(row_alpha[r]))
             origin.append(r)
     P = np.eye(n)
-    for w, e in zip(weights, basis):
+    for w, e in zip(weights, basis, strict=False):
         P -= w * np.outer(e, e)
     return P, origin
 
@@ -63,23 +63,29 @@ class GhcReference:
         n, rows = hierarchy.n, hierarchy.rows
         nvar = n * self.nt + rows
         options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
-        self._solver = ca.conic("ghc", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows + n, nvar)}, options)
+        self._solver = ca.conic(
+            "ghc", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows + n, nvar)}, options
+        )
         self._row_task = np.concatenate([[i] * t.dim for i, t in enumerate(hierarchy.tasks)]).astype(int)
         names = {p.name for p in hierarchy.parameters.parameters}
         # Per row: (task name, index in the task) of range rows (they have a buffer), else None.
-        self._range_rows = [(t.name, r) if t.name + ACTIVATION_SUFFIX in names else None for t in hierarchy.tasks for r in range(t.dim)]
+        self._range_rows = [
+            (t.name, r) if t.name + ACTIVATION_SUFFIX in names else None for t in hierarchy.tasks for r in range(t.dim)
+        ]
 
     def parameter(self, params: np.ndarray, name: str) -> np.ndarray:
         p = next(p for p in self.hierarchy.parameters.parameters if p.name == name)
-        return np.asarray(params[p.offset: p.offset + p.size]).reshape(p.shape, order="F")
+        return np.asarray(params[p.offset : p.offset + p.size]).reshape(p.shape, order="F")
 
     def alpha(self, params: np.ndarray, t: float) -> np.ndarray:
         """alpha(t) (n_t x n_t) from the runtime parameters."""
         nt = self.nt
         stacked = self.parameter(params, "ghc.alpha")
         stages = stacked.shape[1] // nt
-        alphas = np.stack([stacked[:, k * nt:(k + 1) * nt] for k in range(stages)])
-        return alpha_at(alphas, self.parameter(params, "ghc.start").ravel(), self.parameter(params, "ghc.duration").ravel(), t)
+        alphas = np.stack([stacked[:, k * nt : (k + 1) * nt] for k in range(stages)])
+        return alpha_at(
+            alphas, self.parameter(params, "ghc.start").ravel(), self.parameter(params, "ghc.duration").ravel(), t
+        )
 
     def activation(self, params: np.ndarray, sigma: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
         """h of every row: range rows by their distance to the bounds, equality rows 1."""
@@ -90,11 +96,16 @@ class GhcReference:
                 h[r] = range_activation(float(sigma[r]), float(lower[r]), float(upper[r]), buffer)
         return h
 
-    def projectors(self, A: np.ndarray, alpha: np.ndarray, tolerance: float, activation: np.ndarray | None = None) -> list[np.ndarray]:
+    def projectors(
+        self, A: np.ndarray, alpha: np.ndarray, tolerance: float, activation: np.ndarray | None = None
+    ) -> list[np.ndarray]:
         """P_i for every task; a range row of another task counts with alpha times its activation."""
         h = np.ones(A.shape[0]) if activation is None else activation
         own = [self._row_task == i for i in range(self.nt)]
-        return [generalized_projector(A, alpha[i, self._row_task] * np.where(own[i], 1.0, h), tolerance)[0] for i in range(self.nt)]
+        return [
+            generalized_projector(A, alpha[i, self._row_task] * np.where(own[i], 1.0, h), tolerance)[0]
+            for i in range(self.nt)
+        ]
 
     def solve(self, q, q_v, qdot_prev, params, t: float) -> ReferenceResult:
         """The GHC command at schedule time t (s)."""
@@ -110,10 +121,10 @@ class GhcReference:
         C = np.zeros((rows + n, nvar))
         for r in range(rows):
             i = self._row_task[r]
-            C[r, i * n:(i + 1) * n] = A[r]
+            C[r, i * n : (i + 1) * n] = A[r]
             C[r, n * nt + r] = -1.0
         for i in range(nt):
-            C[rows:, i * n:(i + 1) * n] = P[i]
+            C[rows:, i * n : (i + 1) * n] = P[i]
         lba = np.concatenate([data["lower"], data["qdot_lower"]])
         uba = np.concatenate([data["upper"], data["qdot_upper"]])
         lba, uba = np.where(lba <= -1e20, -np.inf, lba), np.where(uba >= 1e20, np.inf, uba)
@@ -121,9 +132,16 @@ class GhcReference:
         hess = np.diag(np.concatenate([np.full(n * nt, rho), weights]))
         sol = self._solver(h=hess, g=np.zeros(nvar), a=C, lba=lba, uba=uba)
         if not self._solver.stats()["success"]:
-            return ReferenceResult(np.clip(np.zeros(n), data["qdot_lower"], data["qdot_upper"]), np.zeros(rows), 1, data["sigma"], data["qdot_lower"], data["qdot_upper"])
+            return ReferenceResult(
+                np.clip(np.zeros(n), data["qdot_lower"], data["qdot_upper"]),
+                np.zeros(rows),
+                1,
+                data["sigma"],
+                data["qdot_lower"],
+                data["qdot_upper"],
+            )
         x = np.array(sol["x"]).ravel()
-        qdot = np.clip(sum(P[i] @ x[i * n:(i + 1) * n] for i in range(nt)), data["qdot_lower"], data["qdot_upper"])
+        qdot = np.clip(sum(P[i] @ x[i * n : (i + 1) * n] for i in range(nt)), data["qdot_lower"], data["qdot_upper"])
         achieved = A @ qdot
         slack = achieved - np.clip(achieved, data["lower"], data["upper"])
         return ReferenceResult(qdot, slack, 0, data["sigma"], data["qdot_lower"], data["qdot_upper"])

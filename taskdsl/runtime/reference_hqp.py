@@ -48,7 +48,12 @@ def violations(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, qdot: np.nda
 def lexicographic_costs(hierarchy: Hierarchy, A, lower, upper, qdot) -> np.ndarray:
     """The cost 1/2 sum_r w_r s_r^2 of each level at qdot (the vector HQP minimizes lexicographically)."""
     s = violations(A, lower, upper, qdot)
-    return np.array([0.5 * float(np.dot(level.weights, s[level.offset: level.offset + level.dim] ** 2)) for level in hierarchy.levels])
+    return np.array(
+        [
+            0.5 * float(np.dot(level.weights, s[level.offset : level.offset + level.dim] ** 2))
+            for level in hierarchy.levels
+        ]
+    )
 
 
 class HqpReference:
@@ -59,7 +64,15 @@ class HqpReference:
         options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
         n = hierarchy.n
         self._solvers = [
-            ca.conic("hqp_level", "qpoases", {"h": ca.Sparsity.dense(n + lv.dim, n + lv.dim), "a": ca.Sparsity.dense(lv.offset + lv.dim, n + lv.dim)}, options)
+            ca.conic(
+                "hqp_level",
+                "qpoases",
+                {
+                    "h": ca.Sparsity.dense(n + lv.dim, n + lv.dim),
+                    "a": ca.Sparsity.dense(lv.offset + lv.dim, n + lv.dim),
+                },
+                options,
+            )
             for lv in hierarchy.levels
         ]
 
@@ -72,20 +85,34 @@ class HqpReference:
         fixed_lower, fixed_upper = np.zeros(h.rows), np.zeros(h.rows)
         slack = np.zeros(h.rows)
         qdot = np.clip(np.zeros(n), qdot_lower, qdot_upper)
-        for level, solver in zip(h.levels, self._solvers):
+        for level, solver in zip(h.levels, self._solvers, strict=False):
             rows, k = level.offset + level.dim, level.dim
             C = np.zeros((rows, n + k))
             C[:, :n] = A[:rows]
-            C[level.offset:, n:] = -np.eye(k)
+            C[level.offset :, n:] = -np.eye(k)
             own = slice(level.offset, rows)
             lba = np.concatenate([fixed_lower[: level.offset], lower[own]])
             uba = np.concatenate([fixed_upper[: level.offset], upper[own]])
             lba, uba = np.where(lba <= -1e20, -np.inf, lba), np.where(uba >= 1e20, np.inf, uba)
             hess = np.diag(np.concatenate([np.full(n, rho), np.asarray(level.weights)]))
-            sol = solver(h=hess, g=np.zeros(n + k), a=C, lba=lba, uba=uba,
-                         lbx=np.concatenate([qdot_lower, np.full(k, -np.inf)]), ubx=np.concatenate([qdot_upper, np.full(k, np.inf)]))
+            sol = solver(
+                h=hess,
+                g=np.zeros(n + k),
+                a=C,
+                lba=lba,
+                uba=uba,
+                lbx=np.concatenate([qdot_lower, np.full(k, -np.inf)]),
+                ubx=np.concatenate([qdot_upper, np.full(k, np.inf)]),
+            )
             if not solver.stats()["success"]:
-                return ReferenceResult(np.clip(np.zeros(n), qdot_lower, qdot_upper), slack, level.index + 1, data["sigma"], qdot_lower, qdot_upper)
+                return ReferenceResult(
+                    np.clip(np.zeros(n), qdot_lower, qdot_upper),
+                    slack,
+                    level.index + 1,
+                    data["sigma"],
+                    qdot_lower,
+                    qdot_upper,
+                )
             qdot = np.clip(np.array(sol["x"]).ravel()[:n], qdot_lower, qdot_upper)
             achieved = A[own] @ qdot
             s = achieved - np.clip(achieved, lower[own], upper[own])
@@ -94,12 +121,22 @@ class HqpReference:
             s[satisfied] = 0.0
             slack[own] = s
             # Algorithm 1: satisfied ranges stay ranges, the rest is fixed where achieved.
-            fixed_lower[own] = np.where(satisfied, lower[own] - SHIFT_TOL * (1 + np.abs(lower[own])), achieved - SHIFT_TOL * (1 + np.abs(achieved)))
-            fixed_upper[own] = np.where(satisfied, upper[own] + SHIFT_TOL * (1 + np.abs(upper[own])), achieved + SHIFT_TOL * (1 + np.abs(achieved)))
+            fixed_lower[own] = np.where(
+                satisfied,
+                lower[own] - SHIFT_TOL * (1 + np.abs(lower[own])),
+                achieved - SHIFT_TOL * (1 + np.abs(achieved)),
+            )
+            fixed_upper[own] = np.where(
+                satisfied,
+                upper[own] + SHIFT_TOL * (1 + np.abs(upper[own])),
+                achieved + SHIFT_TOL * (1 + np.abs(achieved)),
+            )
         return ReferenceResult(qdot, slack, 0, data["sigma"], qdot_lower, qdot_upper)
 
 
-def lexicographic_solve(hierarchy: Hierarchy, data: dict[str, np.ndarray], tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+def lexicographic_solve(
+    hierarchy: Hierarchy, data: dict[str, np.ndarray], tolerance: float = 1e-9
+) -> tuple[np.ndarray, np.ndarray]:
     """An independent lexicographic solve, without Proposition 4.1.
 
     Level k minimizes its own cost over everything that keeps the costs of the levels
@@ -120,7 +157,10 @@ def lexicographic_solve(hierarchy: Hierarchy, data: dict[str, np.ndarray], toler
     A, lower, upper = data["A"], data["lower"], data["upper"]
     x = ca.SX.sym("x", n + rows)
     qdot, s = x[:n], x[n:]
-    costs = [0.5 * ca.sum1(ca.DM(level.weights) * s[level.offset: level.offset + level.dim] ** 2) for level in hierarchy.levels]
+    costs = [
+        0.5 * ca.sum1(ca.DM(level.weights) * s[level.offset : level.offset + level.dim] ** 2)
+        for level in hierarchy.levels
+    ]
     g_rows = ca.mtimes(ca.DM(A), qdot) - s
     lbg_rows = np.where(lower <= -1e20, -np.inf, lower)
     ubg_rows = np.where(upper >= 1e20, np.inf, upper)
@@ -134,8 +174,22 @@ def lexicographic_solve(hierarchy: Hierarchy, data: dict[str, np.ndarray], toler
         ubg = np.concatenate([ubg_rows, [v + tolerance for v in optimal]])
         # A whisper of regularization keeps the QCQP's solution unique; 1e-12 moves V by
         # far less than the tolerance the tests use.
-        solver = ca.nlpsol("lex", "ipopt", {"x": x, "f": cost + 1e-12 * ca.sumsqr(qdot), "g": g},
-                           {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes", "tol": 1e-12, "constr_viol_tol": 1e-11, "acceptable_tol": 1e-10, "acceptable_constr_viol_tol": 1e-10}})
+        solver = ca.nlpsol(
+            "lex",
+            "ipopt",
+            {"x": x, "f": cost + 1e-12 * ca.sumsqr(qdot), "g": g},
+            {
+                "print_time": False,
+                "ipopt": {
+                    "print_level": 0,
+                    "sb": "yes",
+                    "tol": 1e-12,
+                    "constr_viol_tol": 1e-11,
+                    "acceptable_tol": 1e-10,
+                    "acceptable_constr_viol_tol": 1e-10,
+                },
+            },
+        )
         sol = solver(x0=solution, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         solution = np.array(sol["x"]).ravel()
         optimal.append(float(sol["f"]))

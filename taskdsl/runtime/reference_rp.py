@@ -257,7 +257,9 @@ class ReversePriorityReference:
                 G = G + np.outer(c, c)
 
         status = 0
-        levels = tuple(2 if (k + 1) in damped_levels or (k == 0 and 0 in damped_levels) else 1 for k in range(len(h.levels)))
+        levels = tuple(
+            2 if (k + 1) in damped_levels or (k == 0 and 0 in damped_levels) else 1 for k in range(len(h.levels))
+        )
         if not np.all(np.isfinite(qdot)):
             status = 1
             qdot = np.clip(np.zeros(n), qdot_lower, qdot_upper)

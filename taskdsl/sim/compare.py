@@ -51,11 +51,11 @@ from taskdsl import pipeline
 from taskdsl.errors import Location, SimulationError, SpecError
 from taskdsl.levels import STRATEGIES
 from taskdsl.model import load_robot
-from taskdsl.spec import Spec
-from taskdsl.spec.types import STRATEGIES as KNOWN_STRATEGIES
 from taskdsl.sim.log import SimLog
 from taskdsl.sim.run import simulate
 from taskdsl.sim.summary import ENTER_ABS_TOL, ENTER_REL_TOL, excess, limit_rows, open_sides
+from taskdsl.spec import Spec
+from taskdsl.spec.types import STRATEGIES as KNOWN_STRATEGIES
 
 DEFAULT_OUT_ROOT = Path("build") / "compare"
 FIGURE = "compare.png"
@@ -71,8 +71,20 @@ LIMIT_KINDS = {
 }
 _LIMIT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2", "torque": "Nm"}
 # Units of task rows by row name (the manifest's ``rows``); joint rows by task type.
-_ROW_UNITS = {"x": "m", "y": "m", "z": "m", "rx": "rad", "ry": "rad", "rz": "rad",
-              "fx": "N", "fy": "N", "fz": "N", "tx": "Nm", "ty": "Nm", "tz": "Nm"}
+_ROW_UNITS = {
+    "x": "m",
+    "y": "m",
+    "z": "m",
+    "rx": "rad",
+    "ry": "rad",
+    "rz": "rad",
+    "fx": "N",
+    "fy": "N",
+    "fz": "N",
+    "tx": "Nm",
+    "ty": "Nm",
+    "tz": "Nm",
+}
 _TYPE_UNITS = {"joint_position": "rad", "joint_torque": "Nm"}
 
 
@@ -179,7 +191,8 @@ class Comparison:
                 "measures": {
                     "final_error": "2-norm over rows of the distance of the final task value to [min, max] (task units)",
                     "inside_fraction": f"fraction of control steps with every row within {ENTER_ABS_TOL:g} + {ENTER_REL_TOL:g} max|bound| of [min, max]",
-                    "violations": "largest violation of each hard joint limit over the run (0: kept): " + ", ".join(f"{k} [{u}]" for k, u in _LIMIT_UNITS.items()),
+                    "violations": "largest violation of each hard joint limit over the run (0: kept): "
+                    + ", ".join(f"{k} [{u}]" for k, u in _LIMIT_UNITS.items()),
                     "jerk": "sum over joints of the integral of |d^3 q_v/dt^3| = |d^2 qdot_v/dt^2| dt (rad/s^2), from the logged qdot_v, at rest before t = 0",
                     "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step_call over the logged states, smallest of 3 replays (microseconds)",
                 },
@@ -189,7 +202,10 @@ class Comparison:
                         "status": s.status.value,
                         "message": s.message,
                         "sim_time": s.sim_time,
-                        "tasks": {t.name: {"unit": t.unit, "final_error": t.final_error, "inside_fraction": t.inside_fraction} for t in s.tasks},
+                        "tasks": {
+                            t.name: {"unit": t.unit, "final_error": t.final_error, "inside_fraction": t.inside_fraction}
+                            for t in s.tasks
+                        },
                         "violations": dict(s.violations),
                         "jerk": s.jerk,
                         "jerk_per_joint": list(s.jerk_per_joint),
@@ -207,7 +223,9 @@ class Comparison:
         names = self.task_names
         units = next(({t.name: t.unit for t in s.tasks} for s in self.scores if s.ran), {})
         header = ["strategy", "status"]
-        header += [f"{n}: final error [{units[n]}] / inside" if units.get(n) else f"{n}: final error / inside" for n in names]
+        header += [
+            f"{n}: final error [{units[n]}] / inside" if units.get(n) else f"{n}: final error / inside" for n in names
+        ]
         header += [f"max violation {k} [{u}]" for k, u in _LIMIT_UNITS.items()]
         header += ["joint jerk [rad/s^2]", "median step [us]"]
         rows = []
@@ -249,7 +267,7 @@ def _num(value: float | None) -> str:
 
 def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(header)]
-    line = lambda cells: "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths)) + " |"  # noqa: E731
+    line = lambda cells: "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths, strict=False)) + " |"  # noqa: E731
     return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"] + [line(r) for r in rows])
 
 
@@ -275,7 +293,9 @@ def parse_strategies(text: str | None) -> list[str] | None:
         return None
     names = [part.strip() for part in text.split(",") if part.strip()]
     if not names:
-        raise SpecError(f"no strategy named; give a comma-separated list of: {', '.join(_known())}", Location("--strategies"))
+        raise SpecError(
+            f"no strategy named; give a comma-separated list of: {', '.join(_known())}", Location("--strategies")
+        )
     unknown = [n for n in names if n not in _known()]
     if unknown:
         raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
@@ -462,7 +482,9 @@ def compare(
         raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise SpecError(f"the duration must be a positive number of seconds; got {duration!r}", Location("--duration"))
-    total = float(duration) if duration is not None else float(spec.scene.duration) if spec.scene is not None else math.nan
+    total = (
+        float(duration) if duration is not None else float(spec.scene.duration) if spec.scene is not None else math.nan
+    )
     out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_ROOT / spec.name
     report = _stderr if progress else _quiet
     robot = load_robot(spec.robot, spec.base_dir)
@@ -504,7 +526,9 @@ def _run_one(spec: Spec, name: str, robot, duration: float | None, out: Path, re
         status, message = RunStatus.FAILED, str(exc.__cause__ or exc)
         wall = float(log.meta.get("wall_time", math.nan))
     report(f"{name}: time the compiled step over {len(log)} logged states")
-    score = score_log(name, log, controller.manifest, status=status, message=message, compile_time=compile_time, wall_time=wall)
+    score = score_log(
+        name, log, controller.manifest, status=status, message=message, compile_time=compile_time, wall_time=wall
+    )
     score = dataclasses.replace(score, step_time_us=median_step_time(controller, log))
     return score, log
 
@@ -533,7 +557,7 @@ def plot_comparison(comparison: Comparison, path: str | os.PathLike) -> Path:
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, 2, sharex=True, squeeze=False)
     left, right = axes[:, 0], axes[:, 1]
-    for ax, name in zip(left, names):
+    for ax, name in zip(left, names, strict=False):
         for s in ran:
             log = comparison.logs[s.strategy]
             if name in log.task_names:
@@ -554,9 +578,9 @@ def plot_comparison(comparison: Comparison, path: str | os.PathLike) -> Path:
     jerk_ax.grid(True, alpha=0.3)
     if ran:
         jerk_ax.legend(fontsize=7, loc="upper left")
-    for ax in left[len(names) + 1:]:
+    for ax in left[len(names) + 1 :]:
         ax.set_axis_off()
-    for ax, s in zip(right, ran):
+    for ax, s in zip(right, ran, strict=False):
         log = comparison.logs[s.strategy]
         joints = list(log.meta["joint_names"])
         limit = log.limit("velocity")
@@ -569,7 +593,7 @@ def plot_comparison(comparison: Comparison, path: str | os.PathLike) -> Path:
         ax.set_ylabel("rad/s")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6, ncol=len(joints), loc="upper right")
-    for ax in right[len(ran):]:
+    for ax in right[len(ran) :]:
         ax.set_axis_off()
     # The last panel in use of each column carries the time axis (sharex hides the others').
     for column, used in ((left, len(names) + 1), (right, max(len(ran), 1))):

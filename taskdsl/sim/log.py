@@ -215,7 +215,9 @@ def _mapped_npz(path: Path) -> tuple[dict[str, np.ndarray], mmap.mmap] | None:
             name_len, extra_len = struct.unpack("<26xHH", f.read(30))
             f.seek(info.header_offset + 30 + name_len + extra_len)
             version = np.lib.format.read_magic(f)
-            read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            read_header = (
+                np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            )
             shape, fortran, dtype = read_header(f)
             key = info.filename[: -len(".npy")]
             if dtype.hasobject:
@@ -288,8 +290,9 @@ class LogFile:
         rows = int(arrays["t"].shape[0])
         for key, array in arrays.items():
             if array.shape[1:] != self._row_shapes[key][0] or array.dtype != self._row_shapes[key][1]:
-                raise ValueError(f"log chunk '{key}' has rows {array.shape[1:]} {array.dtype}, "
-                                 f"the log {self._row_shapes[key]}")
+                raise ValueError(
+                    f"log chunk '{key}' has rows {array.shape[1:]} {array.dtype}, the log {self._row_shapes[key]}"
+                )
             self._files[key].write(np.ascontiguousarray(array).tobytes())
         if rows:
             _, columns = csv_columns(arrays, meta)
@@ -325,8 +328,15 @@ class LogFile:
                 shape, dtype = self._row_shapes[key]
                 part = self._parts / f"{i:04d}.bin"
                 size = part.stat().st_size
-                header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": (self.rows, *shape)}
-                with archive.open(f"{key}.npy", "w", force_zip64=size > (1 << 31) - 4096) as member, open(part, "rb") as body:
+                header = {
+                    "descr": np.lib.format.dtype_to_descr(dtype),
+                    "fortran_order": False,
+                    "shape": (self.rows, *shape),
+                }
+                with (
+                    archive.open(f"{key}.npy", "w", force_zip64=size > (1 << 31) - 4096) as member,
+                    open(part, "rb") as body,
+                ):
                     np.lib.format.write_array_header_1_0(member, header)
                     shutil.copyfileobj(body, member, 1 << 20)
         npz, csv = self.out / LOG_NPZ, self.out / LOG_CSV
@@ -390,7 +400,9 @@ class LogWindow:
     :meth:`advance` hands the window on to the next rows.
     """
 
-    def __init__(self, capacity: int, n: int, meta: dict[str, Any], manifest: dict[str, Any] | None = None, output_layout=None):
+    def __init__(
+        self, capacity: int, n: int, meta: dict[str, Any], manifest: dict[str, Any] | None = None, output_layout=None
+    ):
         self.capacity = capacity
         self.origin = 0
         self.meta = meta
@@ -507,7 +519,7 @@ class LogWindow:
             value[k] = v
             lower[k] = lo
             upper[k] = hi
-        for store, s in zip(self._slacks, result.slacks):
+        for store, s in zip(self._slacks, result.slacks, strict=False):
             store[k] = s
 
     def _decode_raw(self, rows: int) -> None:

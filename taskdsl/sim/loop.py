@@ -18,14 +18,13 @@ import hashlib
 import math
 from pathlib import Path
 
+import mujoco  # noqa: E402  (the caller chose the GL back end first: taskdsl.sim._gl)
 import numpy as np
 
 from taskdsl.codegen.build import compiler, run_compiler
 from taskdsl.errors import SimulationUnstable, ToolchainError
 from taskdsl.resources import build_once, cache_dir, sim_dir
 from taskdsl.runtime import Controller
-
-import mujoco  # noqa: E402  (the caller chose the GL back end first: taskdsl.sim._gl)
 
 SOURCE = "impedance_loop.c"
 # -ffp-contract=off: no fused multiply-adds, so the C arithmetic matches numpy's bit for bit.
@@ -43,16 +42,39 @@ class _Loop(ctypes.Structure):
     """Mirror of ``ImpedanceLoop`` in ``sim/impedance_loop.c`` (same field order)."""
 
     _fields_ = [
-        ("model", _P), ("data", _P), ("n", ctypes.c_int), ("substeps", ctypes.c_int),
-        ("qpos_adr", _P), ("dof_adr", _P), ("actuator", _P), ("mass_diag", _P),
-        ("stiffness", _P), ("damping_factor", _P), ("period", ctypes.c_double), ("max_speed", ctypes.c_double),
+        ("model", _P),
+        ("data", _P),
+        ("n", ctypes.c_int),
+        ("substeps", ctypes.c_int),
+        ("qpos_adr", _P),
+        ("dof_adr", _P),
+        ("actuator", _P),
+        ("mass_diag", _P),
+        ("stiffness", _P),
+        ("damping_factor", _P),
+        ("period", ctypes.c_double),
+        ("max_speed", ctypes.c_double),
         ("sensor_adr", ctypes.c_int),
-        ("step", _P), ("workspace", _P), ("qdot_prev", _P), ("params", _P), ("out", _P),
-        ("out_doubles", ctypes.c_int), ("out_ints", ctypes.c_int), ("out_ints_offset", ctypes.c_int),
-        ("log_q", _P), ("log_qdot", _P), ("log_q_v", _P), ("log_tau", _P), ("log_sensors", _P),
-        ("log_out", _P), ("log_out_ints", _P),
-        ("rows", ctypes.c_int), ("commanded", ctypes.c_int),
-        ("failure_detail", ctypes.c_double), ("abort", ctypes.c_int), ("warning_counts", ctypes.c_int * 3),
+        ("step", _P),
+        ("workspace", _P),
+        ("qdot_prev", _P),
+        ("params", _P),
+        ("out", _P),
+        ("out_doubles", ctypes.c_int),
+        ("out_ints", ctypes.c_int),
+        ("out_ints_offset", ctypes.c_int),
+        ("log_q", _P),
+        ("log_qdot", _P),
+        ("log_q_v", _P),
+        ("log_tau", _P),
+        ("log_sensors", _P),
+        ("log_out", _P),
+        ("log_out_ints", _P),
+        ("rows", ctypes.c_int),
+        ("commanded", ctypes.c_int),
+        ("failure_detail", ctypes.c_double),
+        ("abort", ctypes.c_int),
+        ("warning_counts", ctypes.c_int * 3),
     ]
 
 
@@ -77,7 +99,9 @@ def library() -> Path:
     package, include = _mujoco_dirs()
     libmujoco = next(iter(sorted(package.glob("libmujoco.so*"))), None)
     if libmujoco is None:
-        raise ToolchainError(f"the mujoco wheel in {package} has no libmujoco.so to link the simulation loop against; reinstall mujoco")
+        raise ToolchainError(
+            f"the mujoco wheel in {package} has no libmujoco.so to link the simulation loop against; reinstall mujoco"
+        )
     cc = compiler()
     key = hashlib.sha256(source.read_bytes())
     for part in (mujoco.__version__, str(libmujoco), cc, *CFLAGS):
@@ -86,8 +110,17 @@ def library() -> Path:
 
     def build(tmp: Path) -> None:
         run_compiler(
-            [cc, *CFLAGS, f"-I{include}", str(source), "-o", str(tmp / "libimpedance_loop.so"),
-             str(libmujoco), f"-Wl,-rpath,{package}", "-lm"],
+            [
+                cc,
+                *CFLAGS,
+                f"-I{include}",
+                str(source),
+                "-o",
+                str(tmp / "libimpedance_loop.so"),
+                str(libmujoco),
+                f"-Wl,-rpath,{package}",
+                "-lm",
+            ],
             tmp,
         )
 
@@ -181,11 +214,20 @@ class ImpedanceLoop:
         if isinstance(controller, Controller):
             native = controller.native
             s.step, s.workspace, s.qdot_prev, s.params, s.out = (
-                native.function, native.workspace, native.qdot_prev, native.params, native.out)
+                native.function,
+                native.workspace,
+                native.qdot_prev,
+                native.params,
+                native.out,
+            )
             if raw is not None:
                 out_doubles, out_ints = raw
-                if out_doubles.shape != (steps, native.doubles) or out_ints.shape != (steps, native.ints) \
-                        or out_doubles.dtype != np.float64 or out_ints.dtype != np.intc:
+                if (
+                    out_doubles.shape != (steps, native.doubles)
+                    or out_ints.shape != (steps, native.ints)
+                    or out_doubles.dtype != np.float64
+                    or out_ints.dtype != np.intc
+                ):
                     raise ValueError("raw output rows do not match the controller's output layout")
                 s.out_doubles, s.out_ints, s.out_ints_offset = native.doubles, native.ints, native.ints_offset
                 s.log_out, s.log_out_ints = self._kept(out_doubles), self._kept(out_ints)
@@ -270,11 +312,12 @@ class ImpedanceLoop:
         t = self.commanded * self.arm.period_exact
         if failure == _WARNING:
             name = mujoco.mjtWarning(int(s.failure_detail)).name
-            raise SimulationUnstable(f"the simulation went unstable at t = {t:.3f} s: MuJoCo reported {name} (and reset the state)")
+            raise SimulationUnstable(
+                f"the simulation went unstable at t = {t:.3f} s: MuJoCo reported {name} (and reset the state)"
+            )
         if failure == _STATE_NOT_FINITE:
             raise SimulationUnstable(f"the simulation went unstable at t = {t:.3f} s: the state is not finite")
         raise SimulationUnstable(
             f"the simulation went unstable at t = {t:.3f} s: the joint speed |qdot| reached "
             f"{s.failure_detail:.1f} rad/s (> {MAX_JOINT_SPEED:g} rad/s; the arm's joints are rated below 4 rad/s)"
         )
-

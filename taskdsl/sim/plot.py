@@ -16,9 +16,8 @@ Matplotlib is used through its object API on an Agg canvas, so no GUI back end i
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -28,7 +27,18 @@ from taskdsl.sim.summary import open_sides
 #: Points per curve at most; longer logs are drawn as a min/max envelope.
 MAX_POINTS = 20000
 
-_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray", "tab:olive", "tab:cyan")
+_COLORS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:gray",
+    "tab:olive",
+    "tab:cyan",
+)
 
 
 def _figure(rows: int, height_per_row: float = 2.2):
@@ -90,7 +100,7 @@ def figures(log: SimLog) -> dict[str, object]:
     names = log.task_names
     if names:
         fig, axes = _figure(len(names))
-        for ax, name in zip(axes, names):
+        for ax, name in zip(axes, names, strict=False):
             value, lower, upper = log.task(name)
             labels = list(log.meta.get("task_rows", {}).get(name, ()))
             if len(labels) != value.shape[1]:
@@ -104,11 +114,15 @@ def figures(log: SimLog) -> dict[str, object]:
     lo, hi = log.limit("position_lower"), log.limit("position_upper")
     q_norm = 2.0 * (log["q_v"] - lo) / (hi - lo) - 1.0
     ones = np.ones_like(q_norm)
-    _bounded(axes[0], t, q_norm, -ones, ones, joints, "normalized joint positions q_norm of q_v (dotted: limits)", "[-1, 1]")
+    _bounded(
+        axes[0], t, q_norm, -ones, ones, joints, "normalized joint positions q_norm of q_v (dotted: limits)", "[-1, 1]"
+    )
     vel = log.limit("velocity") * np.ones_like(log["qdot_v"])
     _bounded(axes[1], t, log["qdot_v"], -vel, vel, joints, "joint velocities qdot_v (dotted: limits)", "rad/s")
     tau = log.limit("torque") * np.ones_like(log["tau_impedance"])
-    _bounded(axes[2], t, log["tau_impedance"], -tau, tau, joints, "static joint torques K (q_v - q) (dotted: limits)", "Nm")
+    _bounded(
+        axes[2], t, log["tau_impedance"], -tau, tau, joints, "static joint torques K (q_v - q) (dotted: limits)", "Nm"
+    )
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(f"{log.meta.get('spec', '')}: joints", fontsize=11)
     out["joints.png"] = fig
@@ -116,7 +130,11 @@ def figures(log: SimLog) -> dict[str, object]:
     if log.meta.get("tool_frame"):
         fig, axes = _figure(2)
         for ax, (key, title) in zip(
-            axes, (("wrench_measured", "contact force measured at the tool"), ("wrench_estimate", "static estimate (J^T)^+ K (q_v - q)"))
+            axes,
+            (
+                ("wrench_measured", "contact force measured at the tool"),
+                ("wrench_estimate", "static estimate (J^T)^+ K (q_v - q)"),
+            ), strict=False,
         ):
             _bounded(ax, t, log[key][:, :3], None, None, list(WRENCH_ROWS[:3]), f"{title}, world axes", "N")
         axes[-1].set_xlabel("t [s]")

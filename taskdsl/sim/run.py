@@ -35,21 +35,30 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
+import mujoco  # noqa: E402  (after _gl)
 import numpy as np
+import pinocchio as pin  # noqa: E402
 
 from taskdsl.errors import Diagnostic, Interrupted, Location, SimulationError, SpecError
 from taskdsl.levels.hierarchy import DEFAULT_ACCELERATION
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
-from taskdsl.sim.log import IN_MEMORY_LOG_BYTES, WINDOW_STEPS, LogFile, LogWindow, MemoryLog, SimLog, log_bytes, replaced_atomically
+from taskdsl.sim.log import (
+    IN_MEMORY_LOG_BYTES,
+    WINDOW_STEPS,
+    LogFile,
+    LogWindow,
+    MemoryLog,
+    SimLog,
+    log_bytes,
+    replaced_atomically,
+)
 from taskdsl.sim.loop import ImpedanceLoop
 from taskdsl.sim.progress import Progress
 from taskdsl.sim.scene import Scene, build_scene, initial_configuration, scene_of
 
-import mujoco  # noqa: E402  (after _gl)
-import pinocchio as pin  # noqa: E402
-
 #: Damping ratio of the joint impedance (FACTS.md: D_i = 2 * 0.7 * sqrt(K_i M_ii)).
 DAMPING_RATIO = 0.7
+
 
 class ControllerLike(Protocol):
     """What the runner needs of :class:`taskdsl.runtime.Controller`."""
@@ -152,7 +161,7 @@ class ImpedanceArm:
         self._ctrl_lo, self._ctrl_hi = self.model.actuator_ctrlrange[scene.actuator_ids].T.copy()
         self._disturbances = [
             (body, np.asarray(d.force, float), np.asarray(d.torque, float), float(d.start), float(d.end))
-            for body, d in zip(scene.disturbance_bodies, disturbances)
+            for body, d in zip(scene.disturbance_bodies, disturbances, strict=False)
         ]
         self._active: tuple[int, ...] = ()
         self._f6 = np.zeros(6)
@@ -211,8 +220,11 @@ class ImpedanceArm:
                 while k * period < edge:
                     k += 1
                 candidates.add(k)
-        return sorted(k for k in candidates
-                      if 0 < k < steps and self.active_disturbances(k * period) != self.active_disturbances((k - 1) * period))
+        return sorted(
+            k
+            for k in candidates
+            if 0 < k < steps and self.active_disturbances(k * period) != self.active_disturbances((k - 1) * period)
+        )
 
     def apply_disturbances(self, t: float) -> None:
         """Set ``xfrc_applied`` from the disturbances active at time ``t``."""
@@ -300,7 +312,9 @@ def tool_kinematics(robot, frame: str, q: np.ndarray) -> tuple[np.ndarray, np.nd
     return position, rotation, jac
 
 
-def static_wrench_estimate(robot, frame: str | None, q: np.ndarray, tau_static: np.ndarray, jac: np.ndarray | None = None) -> np.ndarray:
+def static_wrench_estimate(
+    robot, frame: str | None, q: np.ndarray, tau_static: np.ndarray, jac: np.ndarray | None = None
+) -> np.ndarray:
     """The controller's static wrench model ``h = (J(q)^T)^+ tau`` for many samples.
 
     Args:
@@ -397,8 +411,13 @@ def simulate(
         "tool_frame": scene.tool_frame,
         "initial": q0.tolist(),
     }
-    window = LogWindow(max(1, min(steps, WINDOW_STEPS)), n, meta, getattr(controller, "manifest", None),
-                       getattr(controller, "output_layout", None))
+    window = LogWindow(
+        max(1, min(steps, WINDOW_STEPS)),
+        n,
+        meta,
+        getattr(controller, "manifest", None),
+        getattr(controller, "output_layout", None),
+    )
     _check_log_fits(window, steps, total, out, duration_at)
     arm = ImpedanceArm(scene, stiffness, period, scene_spec.disturbances)
     arm.reset(q0)
@@ -532,7 +551,10 @@ class _DeferredInterrupt:
         self._installed = False
 
     def __enter__(self) -> _DeferredInterrupt:
-        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        ):
             signal.signal(signal.SIGINT, self._handle)
             self._installed = True
         return self
@@ -558,8 +580,13 @@ def _outcome(error: BaseException | None, rows: int, period: float) -> dict[str,
         message = str(error)
     else:
         message = f"{type(error).__name__}: {error}"
-    return {"completed": False, "partial": True, "interrupted": isinstance(error, KeyboardInterrupt),
-            "stopped_at": stopped_at, "error": message}
+    return {
+        "completed": False,
+        "partial": True,
+        "interrupted": isinstance(error, KeyboardInterrupt),
+        "stopped_at": stopped_at,
+        "error": message,
+    }
 
 
 def _chunk_ends(steps: int, every: int, window: int, changes: Sequence[int]):
@@ -586,10 +613,16 @@ def _check_log_fits(window: LogWindow, steps: int, total: float, out: Path | Non
     per_second = (npz_bytes + 1) / total
     if out is None:
         if npz_bytes > IN_MEMORY_LOG_BYTES:
-            raise SpecError(Diagnostic(where, (
-                f"a {total:g} s run logs {npz_bytes / 1e9:.3g} GB, more than the {IN_MEMORY_LOG_BYTES / 1e9:.3g} GB "
-                f"a log kept in memory may take (about {IN_MEMORY_LOG_BYTES / per_second:.0f} s here); "
-                "give an output folder to stream the log to disk, or a shorter duration")))
+            raise SpecError(
+                Diagnostic(
+                    where,
+                    (
+                        f"a {total:g} s run logs {npz_bytes / 1e9:.3g} GB, more than the {IN_MEMORY_LOG_BYTES / 1e9:.3g} GB "
+                        f"a log kept in memory may take (about {IN_MEMORY_LOG_BYTES / per_second:.0f} s here); "
+                        "give an output folder to stream the log to disk, or a shorter duration"
+                    ),
+                )
+            )
         return
     # The npz's parts, the npz assembled from them, and the CSV, at once (the parts go after).
     need = 2 * npz_bytes + csv_bytes
@@ -598,8 +631,14 @@ def _check_log_fits(window: LogWindow, steps: int, total: float, out: Path | Non
         probe = probe.parent
     free = shutil.disk_usage(probe).free
     if need > free:
-        raise SpecError(Diagnostic(where, (
-            f"a {total:g} s run needs up to {need / 1e9:.3g} GB of disk for its log in {out} "
-            f"(log.npz {npz_bytes / 1e9:.3g} GB, log.csv up to {csv_bytes / 1e9:.3g} GB, and the npz "
-            f"once more while it is assembled); {free / 1e9:.3g} GB are free, enough for about "
-            f"{total * free / need:.0f} s: give a shorter duration or free some space")))
+        raise SpecError(
+            Diagnostic(
+                where,
+                (
+                    f"a {total:g} s run needs up to {need / 1e9:.3g} GB of disk for its log in {out} "
+                    f"(log.npz {npz_bytes / 1e9:.3g} GB, log.csv up to {csv_bytes / 1e9:.3g} GB, and the npz "
+                    f"once more while it is assembled); {free / 1e9:.3g} GB are free, enough for about "
+                    f"{total * free / need:.0f} s: give a shorter duration or free some space"
+                ),
+            )
+        )

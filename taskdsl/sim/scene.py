@@ -25,7 +25,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import mujoco  # noqa: E402  (after _gl, see there)
 import numpy as np
+import pinocchio as pin  # noqa: E402
 
 from taskdsl.errors import Diagnostic, Location, SpecError, ToolchainError
 from taskdsl.files import check_user_file
@@ -42,13 +44,9 @@ from taskdsl.model.scene_check import (  # noqa: F401  (the scene's names and ch
     scene_robot_diagnostics,
 )
 from taskdsl.resources import sim_dir
+from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
 from taskdsl.spec.check import scene_diagnostics
 from taskdsl.spec.types import ObstacleSpec, Spec, ToolSpec
-
-from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
-
-import mujoco  # noqa: E402  (after _gl, see there)
-import pinocchio as pin  # noqa: E402
 
 #: Largest mesh file accepted, bytes: a binary STL of 1.3 million triangles (robot meshes
 #: have 10 kB to a few MB; MuJoCo reads every mesh of the URDF when the scene is compiled).
@@ -160,9 +158,9 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
             f"that Pinocchio found; MuJoCo has: {', '.join(joint_by_name) or 'none'}",
             spec.robot.loc or spec.loc,
         )
-    for name, armature in zip(robot.joint_names, np.asarray(robot.armature, dtype=float)):
+    for name, armature in zip(robot.joint_names, np.asarray(robot.armature, dtype=float), strict=False):
         joint_by_name[name].armature = float(armature)
-    for name, limit in zip(robot.joint_names, np.asarray(robot.torque_limit, dtype=float)):
+    for name, limit in zip(robot.joint_names, np.asarray(robot.torque_limit, dtype=float), strict=False):
         motor = mjspec.add_actuator()
         motor.name = f"motor_{name}"
         motor.target = name
@@ -309,7 +307,11 @@ def _frame_in_mujoco_body(robot, frame: str, mjspec: mujoco.MjSpec) -> tuple[str
 def _add_tool(body: mujoco.MjsBody, tool: ToolSpec) -> None:
     geom = body.add_geom()
     geom.name = TOOL_GEOM
-    kind = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX, "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER}
+    kind = {
+        "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+        "box": mujoco.mjtGeom.mjGEOM_BOX,
+        "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    }
     geom.type = kind[tool.type]
     geom.size = (list(tool.size) + [0.0, 0.0, 0.0])[:3]
     geom.pos = list(tool.offset)

@@ -118,7 +118,9 @@ def task_rows(log: SimLog) -> list[TaskRow]:
         value, lower, upper = log.task(name)
         if len(log) == 0:
             continue
-        rows.append(TaskRow(name, value[-1], lower[-1], upper[-1], entered_at(log.t, value, lower, upper, log.release_pages)))
+        rows.append(
+            TaskRow(name, value[-1], lower[-1], upper[-1], entered_at(log.t, value, lower, upper, log.release_pages))
+        )
     return rows
 
 
@@ -142,7 +144,9 @@ def limit_rows(log: SimLog) -> list[LimitRow]:
     vel, acc, tau = log.limit("velocity"), log.limit("acceleration"), log.limit("torque")
     rows = len(log)
 
-    def row(name: str, unit: str, values, limit_lo: np.ndarray, limit_hi: np.ndarray, symmetric: bool = True) -> LimitRow:
+    def row(
+        name: str, unit: str, values, limit_lo: np.ndarray, limit_hi: np.ndarray, symmetric: bool = True
+    ) -> LimitRow:
         """``values(block)`` gives the logged quantity over a block of rows."""
         if rows == 0:
             return LimitRow(name, unit, limit_lo, limit_hi, 0.0, 0.0, "-", symmetric)
@@ -193,7 +197,10 @@ def _fmt_limit(row: LimitRow, digits: int = 4) -> str:
     per joint."""
     if row.symmetric:
         return _fmt(row.upper, digits)
-    ranges = [f"[{_number(a, digits)}, {_number(b, digits)}]" for a, b in zip(np.atleast_1d(row.lower), np.atleast_1d(row.upper))]
+    ranges = [
+        f"[{_number(a, digits)}, {_number(b, digits)}]"
+        for a, b in zip(np.atleast_1d(row.lower), np.atleast_1d(row.upper), strict=False)
+    ]
     if len(set(ranges)) == 1 and len(ranges) > 1:
         return ranges[0] + " (all)"
     return ", ".join(ranges)
@@ -201,9 +208,9 @@ def _fmt_limit(row: LimitRow, digits: int = 4) -> str:
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
-    line = "  ".join(h.ljust(w) for h, w in zip(header, widths))
+    line = "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=False))
     out = [line, "  ".join("-" * w for w in widths)]
-    out += ["  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
+    out += ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)) for r in rows]
     return "\n".join(out)
 
 
@@ -217,12 +224,20 @@ def format_summary(log: SimLog) -> str:
         head += f", {t_end / meta['wall_time']:.1f}x real time"
     if meta.get("partial"):
         how = "interrupted" if meta.get("interrupted") else "stopped"
-        head += (f"\npartial: true, {how} at t = {float(meta.get('stopped_at') or 0.0):.3f} s "
-                 f"of {float(meta.get('duration', 0.0)):g} s (the log holds the rows up to then)")
+        head += (
+            f"\npartial: true, {how} at t = {float(meta.get('stopped_at') or 0.0):.3f} s "
+            f"of {float(meta.get('duration', 0.0)):g} s (the log holds the rows up to then)"
+        )
     task_table = _table(
         ["task", "final value", "lower", "upper", "entered bounds at"],
         [
-            [r.name, _fmt(r.final), _fmt(r.lower), _fmt(r.upper), "-" if r.entered_at is None else f"{r.entered_at:.3f} s"]
+            [
+                r.name,
+                _fmt(r.final),
+                _fmt(r.lower),
+                _fmt(r.upper),
+                "-" if r.entered_at is None else f"{r.entered_at:.3f} s",
+            ]
             for r in task_rows(log)
         ],
     )

@@ -13,10 +13,10 @@ import os
 import time
 from pathlib import Path
 
+import mujoco  # noqa: E402  (after _gl)
+
 from taskdsl.errors import SimulationError
 from taskdsl.sim import _gl
-
-import mujoco  # noqa: E402  (after _gl)
 
 #: Frames per second of the MP4 and its size in pixels (multiples of 16 for H.264). Kept
 #: small: rendering on the CPU (llvmpipe) costs some 20-70 ms per frame at this size.

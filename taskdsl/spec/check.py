@@ -27,10 +27,10 @@ from taskdsl.spec.types import (
     TASK_TYPES,
     ControllerSpec,
     DisturbanceSpec,
+    GhcSpec,
     LimitsSpec,
     ObstacleSpec,
     ReversePrioritySpec,
-    GhcSpec,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -52,7 +52,9 @@ ORTHONORMAL_TOLERANCE = 1e-9
 # Short enough for file names; the C gets them only mapped (codegen.emit.c_prefix makes any
 # name a C identifier and CasADi function name) or escaped (codegen.emit.c_string).
 IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]{0,63}\Z")
-IDENTIFIER_RULE = "an identifier (ASCII letters, digits and _, not a digit first; at most 64)"  # what IDENTIFIER allows, for messages
+IDENTIFIER_RULE = (
+    "an identifier (ASCII letters, digits and _, not a digit first; at most 64)"  # what IDENTIFIER allows, for messages
+)
 
 
 class _Collector:
@@ -193,9 +195,15 @@ def controller_diagnostics(controller: ControllerSpec) -> list[Diagnostic]:
     _vector_all(out, controller, "stiffness", controller.stiffness, "controller stiffness (Nm/rad)", strict=True)
     _non_negative(out, controller, "regularization", controller.regularization, "controller regularization rho")
     if controller.strategy not in STRATEGIES:
-        out.error(controller.where("strategy"), f"unknown strategy {controller.strategy!r}; {one_of(str(controller.strategy), STRATEGIES)}")
+        out.error(
+            controller.where("strategy"),
+            f"unknown strategy {controller.strategy!r}; {one_of(str(controller.strategy), STRATEGIES)}",
+        )
     if controller.solver not in SOLVERS:
-        out.error(controller.where("solver"), f"unknown solver {controller.solver!r}; {one_of(str(controller.solver), SOLVERS)}")
+        out.error(
+            controller.where("solver"),
+            f"unknown solver {controller.solver!r}; {one_of(str(controller.solver), SOLVERS)}",
+        )
     if controller.reverse_priority is not None:
         out.diagnostics += reverse_priority_diagnostics(controller.reverse_priority)
     if controller.ghc is not None:
@@ -210,14 +218,24 @@ def ghc_diagnostics(settings: GhcSpec) -> list[Diagnostic]:
     stages = settings.schedule
     relations = list(settings.priorities) + [r for stage in stages for r in stage.priorities]
     for relation in relations:
-        if relation.kind == "soft" and _finite(out, relation, "alpha", relation.alpha, "ghc alpha") and not 0.0 <= relation.alpha <= 1.0:
-            out.error(relation.where("alpha"), f"ghc alpha of '{relation.tasks[0]} > {relation.tasks[1]}' must be in [0, 1] (1: strictly higher, 0: strictly lower), got {relation.alpha:g}")
+        if (
+            relation.kind == "soft"
+            and _finite(out, relation, "alpha", relation.alpha, "ghc alpha")
+            and not 0.0 <= relation.alpha <= 1.0
+        ):
+            out.error(
+                relation.where("alpha"),
+                f"ghc alpha of '{relation.tasks[0]} > {relation.tasks[1]}' must be in [0, 1] (1: strictly higher, 0: strictly lower), got {relation.alpha:g}",
+            )
     end = -math.inf
     for index, stage in enumerate(stages, start=1):
         timed = _finite(out, stage, "at", stage.at, f"ghc schedule entry {index} 'at'")
         timed = _non_negative(out, stage, "duration", stage.duration, f"ghc schedule entry {index} duration") and timed
         if timed and stage.at < end:
-            out.error(stage.where("at"), f"ghc schedule entry {index} starts at {stage.at:g} s, before the previous transition ends ({end:g} s); transitions must not overlap")
+            out.error(
+                stage.where("at"),
+                f"ghc schedule entry {index} starts at {stage.at:g} s, before the previous transition ends ({end:g} s); transitions must not overlap",
+            )
         if timed:
             end = max(end, stage.at + stage.duration)
     return out.diagnostics
@@ -241,7 +259,10 @@ def ghc_task_diagnostics(settings: GhcSpec, tasks: Iterable[TaskSpec]) -> list[D
                 out.error(relation.loc, f"{what}: a task cannot be related to itself ({' > '.join(relation.tasks)})")
             for name in relation.tasks:
                 if known(name, relation.loc) and name not in present:
-                    out.error(relation.loc, f"{what}: task '{name}' is absent or removed at this point; insert it first (or in the same schedule entry)")
+                    out.error(
+                        relation.loc,
+                        f"{what}: task '{name}' is absent or removed at this point; insert it first (or in the same schedule entry)",
+                    )
 
     for name in settings.absent:
         if known(name, settings.where("absent")):
@@ -257,7 +278,10 @@ def ghc_task_diagnostics(settings: GhcSpec, tasks: Iterable[TaskSpec]) -> list[D
         for name in stage.insert:
             if known(name, stage.where("insert")):
                 if name in present and name not in stage.remove:
-                    out.error(stage.where("insert"), f"{what}: task '{name}' is present already; only a removed (or absent) task can be inserted")
+                    out.error(
+                        stage.where("insert"),
+                        f"{what}: task '{name}' is present already; only a removed (or absent) task can be inserted",
+                    )
                 present.add(name)
         relations(stage.priorities, what)
     return out.diagnostics
@@ -266,8 +290,14 @@ def ghc_task_diagnostics(settings: GhcSpec, tasks: Iterable[TaskSpec]) -> list[D
 def reverse_priority_diagnostics(settings: ReversePrioritySpec) -> list[Diagnostic]:
     """lambda in [0, 1], damping >= 0, threshold and buffers > 0."""
     out = _Collector()
-    if _finite(out, settings, "lambda", settings.lambda_, "reverse_priority lambda") and not 0.0 <= settings.lambda_ <= 1.0:
-        out.error(settings.where("lambda"), f"reverse_priority lambda must be in [0, 1] (0: no minimum variation, 0.9 in the paper), got {settings.lambda_:g}")
+    if (
+        _finite(out, settings, "lambda", settings.lambda_, "reverse_priority lambda")
+        and not 0.0 <= settings.lambda_ <= 1.0
+    ):
+        out.error(
+            settings.where("lambda"),
+            f"reverse_priority lambda must be in [0, 1] (0: no minimum variation, 0.9 in the paper), got {settings.lambda_:g}",
+        )
     _non_negative(out, settings, "damping", settings.damping, "reverse_priority damping (mu_max)")
     _positive(out, settings, "threshold", settings.threshold, "reverse_priority threshold (epsilon)")
     for key in ("activation_buffer", "deactivation_buffer", "joint_buffer"):
@@ -290,7 +320,9 @@ def limits_diagnostics(limits: LimitsSpec) -> list[Diagnostic]:
             ok = _vector_finite(out, limits, "position", lower, "lower position limit")
             ok = _vector_finite(out, limits, "position", upper, "upper position limit") and ok
             if ok:
-                _check_ordered(out, limits.where("position"), lower, upper, "lower position limit", "upper position limit")
+                _check_ordered(
+                    out, limits.where("position"), lower, upper, "lower position limit", "upper position limit"
+                )
     for key in ("velocity", "acceleration", "torque"):
         value = getattr(limits, key)
         if value is not None:
@@ -334,10 +366,15 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
     if not isinstance(task.name, str) or not IDENTIFIER.match(task.name):
         out.error(task.where("name"), f"task name must be {IDENTIFIER_RULE}, got {task.name!r}")
     if task.type not in TASK_TYPES:
-        out.error(task.where("type"), f"unknown task type {task.type!r} in {label}; {one_of(str(task.type), TASK_TYPES)}")
+        out.error(
+            task.where("type"), f"unknown task type {task.type!r} in {label}; {one_of(str(task.type), TASK_TYPES)}"
+        )
         return out.diagnostics
     if isinstance(task.priority, bool) or not isinstance(task.priority, numbers.Integral) or task.priority < 1:
-        out.error(task.where("priority"), f"priority of {label} must be a positive integer, got {task.priority!r}; 1 is the highest")
+        out.error(
+            task.where("priority"),
+            f"priority of {label} must be a positive integer, got {task.priority!r}; 1 is the highest",
+        )
     _frame_diagnostics(out, task, label)
     subspace_ok = _subspace_diagnostics(out, task, label)
     _bounds_diagnostics(out, task, label, subspace_ok)
@@ -346,7 +383,10 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
         out.error(task.where("weight"), f"weight of {label} must be a positive number, got {task.weight!r}")
     if task.type == "expression":
         if task.expr is None or (isinstance(task.expr, str) and not task.expr.strip()):
-            out.error(task.where("expr"), f"expression {label} needs 'expr', e.g. expr: \"position(tool).z - position(link4).z\"")
+            out.error(
+                task.where("expr"),
+                f"expression {label} needs 'expr', e.g. expr: \"position(tool).z - position(link4).z\"",
+            )
         elif not isinstance(task.expr, str) and not callable(task.expr):
             out.error(task.where("expr"), f"'expr' of {label} must be a formula string (or, in Python, a callable)")
     elif task.expr is not None:
@@ -357,7 +397,10 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
 def _frame_diagnostics(out: _Collector, task: TaskSpec, label: str) -> None:
     if task.type in CARTESIAN_TYPES:
         if task.frame is None:
-            out.error(task.where("frame"), f"{task.type} {label} needs 'frame' (the robot frame it controls, e.g. frame: tool)")
+            out.error(
+                task.where("frame"),
+                f"{task.type} {label} needs 'frame' (the robot frame it controls, e.g. frame: tool)",
+            )
         elif not isinstance(task.frame, str) or not task.frame:
             out.error(task.where("frame"), f"'frame' of {label} must be a frame name")
     elif task.frame is not None:
@@ -389,7 +432,9 @@ def _subspace_diagnostics(out: _Collector, task: TaskSpec, label: str) -> bool:
                 ok = False
         repeated = sorted({name for name in subspace if subspace.count(name) > 1})
         if repeated:
-            out.error(where, f"subspace of {label} names row(s) {', '.join(repeated)} more than once; each row at most once")
+            out.error(
+                where, f"subspace of {label} names row(s) {', '.join(repeated)} more than once; each row at most once"
+            )
             ok = False
         return ok
     if not all(isinstance(row, tuple) and row and all(_is_real(v) for v in row) for row in subspace):
@@ -398,11 +443,16 @@ def _subspace_diagnostics(out: _Collector, task: TaskSpec, label: str) -> bool:
     widths = {len(row) for row in subspace}
     full = task.full_rows
     if len(widths) != 1:
-        out.error(where, f"subspace matrix of {label} has rows of different lengths ({', '.join(map(str, sorted(widths)))})")
+        out.error(
+            where, f"subspace matrix of {label} has rows of different lengths ({', '.join(map(str, sorted(widths)))})"
+        )
         return False
     width = widths.pop()
     if full is not None and width != len(full):
-        out.error(where, f"subspace matrix of {task.type} {label}: expected {len(full)} columns ({', '.join(full)}), got {width}")
+        out.error(
+            where,
+            f"subspace matrix of {task.type} {label}: expected {len(full)} columns ({', '.join(full)}), got {width}",
+        )
         return False
     matrix = np.array(subspace, dtype=float)
     if not np.all(np.isfinite(matrix)):
@@ -480,7 +530,10 @@ def _gain_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok: 
             out.error(where, f"gain matrix of {label} must be square, got {shape}")
             return
         if rows is not None and len(gain) != rows:
-            out.error(where, f"gain matrix of {label} must be square of the task dimension: expected {rows}x{rows}, got {shape}")
+            out.error(
+                where,
+                f"gain matrix of {label} must be square of the task dimension: expected {rows}x{rows}, got {shape}",
+            )
             return
         matrix = np.array(gain, dtype=float)
         if not np.all(np.isfinite(matrix)):
@@ -503,7 +556,10 @@ def scene_diagnostics(scene: SceneSpec) -> list[Diagnostic]:
         _vector_finite(out, scene, "initial", scene.initial, "initial configuration")
     _positive(out, scene, "duration", scene.duration, "scene duration (s)")
     if _positive(out, scene, "timestep", scene.timestep, "scene timestep (s)") and scene.timestep > MAX_TIMESTEP:
-        out.error(scene.where("timestep"), f"scene timestep must be at most {MAX_TIMESTEP * 1000:g} ms, got {scene.timestep * 1000:g} ms")
+        out.error(
+            scene.where("timestep"),
+            f"scene timestep must be at most {MAX_TIMESTEP * 1000:g} ms, got {scene.timestep * 1000:g} ms",
+        )
     if scene.tool is not None:
         _tool(out, scene.tool)
     for obstacle in scene.obstacles:
@@ -522,7 +578,10 @@ def _tool(out: _Collector, tool: ToolSpec) -> None:
     elif _vector_all(out, tool, "size", tool.size, "tool size", strict=True):
         count, meaning = TOOL_SIZES[tool.type]
         if len(tool.size) != count:
-            out.error(tool.where("size"), f"size of a {tool.type} tool: expected {count} value(s) ({meaning}), got {len(tool.size)}")
+            out.error(
+                tool.where("size"),
+                f"size of a {tool.type} tool: expected {count} value(s) ({meaning}), got {len(tool.size)}",
+            )
     _sized(out, tool, "offset", tool.offset, 3, "tool offset (x, y, z)")
 
 
@@ -530,11 +589,17 @@ def _obstacle(out: _Collector, obstacle: ObstacleSpec) -> None:
     if not isinstance(obstacle.name, str) or not IDENTIFIER.match(obstacle.name):
         out.error(obstacle.where("name"), f"obstacle name must be {IDENTIFIER_RULE}, got {obstacle.name!r}")
     if obstacle.type not in OBSTACLE_TYPES:
-        out.error(obstacle.where("type"), f"unknown obstacle type {obstacle.type!r}; {one_of(str(obstacle.type), OBSTACLE_TYPES)}")
+        out.error(
+            obstacle.where("type"),
+            f"unknown obstacle type {obstacle.type!r}; {one_of(str(obstacle.type), OBSTACLE_TYPES)}",
+        )
     _sized(out, obstacle, "position", obstacle.position, 3, "obstacle position (x, y, z)")
     if obstacle.type == "box" and _sized(out, obstacle, "size", obstacle.size, 3, "box size (half extents x, y, z)"):
         if any(v <= 0 for v in obstacle.size):
-            out.error(obstacle.where("size"), f"box half extents must be > 0, got {', '.join(f'{v:g}' for v in obstacle.size)}")
+            out.error(
+                obstacle.where("size"),
+                f"box half extents must be > 0, got {', '.join(f'{v:g}' for v in obstacle.size)}",
+            )
     if obstacle.type == "plane" and _sized(out, obstacle, "normal", obstacle.normal, 3, "plane normal (x, y, z)"):
         if math.hypot(*obstacle.normal) < 1e-12:
             out.error(obstacle.where("normal"), "plane normal must not be the zero vector")
@@ -556,6 +621,7 @@ def _disturbance(out: _Collector, disturbance: DisturbanceSpec) -> None:
 
 
 # -- small value checks ------------------------------------------------------------------
+
 
 def _is_real(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
@@ -605,7 +671,9 @@ def _vector_all(out: _Collector, record: Any, key: str, value: Any, what: str, s
         return False
     bad = [v for v in value if (v <= 0 if strict else v < 0)]
     if bad:
-        out.error(record.where(key), f"{what} must be {'>' if strict else '>='} 0, got {', '.join(f'{v:g}' for v in bad)}")
+        out.error(
+            record.where(key), f"{what} must be {'>' if strict else '>='} 0, got {', '.join(f'{v:g}' for v in bad)}"
+        )
         return False
     return True
 
@@ -630,13 +698,21 @@ def _check_ordered(
 ) -> None:
     """Report rows where ``lower > upper`` (vectors of equal length, or one of length 1)."""
     if len(lower) != len(upper) and 1 not in (len(lower), len(upper)):
-        out.error(where, f"{lower_name} has {len(lower)} values but {upper_name} has {len(upper)}; give both in the same rows")
+        out.error(
+            where, f"{lower_name} has {len(lower)} values but {upper_name} has {len(upper)}; give both in the same rows"
+        )
         return
     count = max(len(lower), len(upper))
     lows = lower * count if len(lower) == 1 else lower
     highs = upper * count if len(upper) == 1 else upper
-    for index, (low, high) in enumerate(zip(lows, highs)):
+    for index, (low, high) in enumerate(zip(lows, highs, strict=False)):
         if low > high:
-            row = f" in row {row_names[index]}" if row_names and len(row_names) == count else (f" in row {index + 1}" if count > 1 else "")
-            out.error(where, f"{lower_name} ({low:g}) > {upper_name} ({high:g}){row}; {lower_name} must be <= {upper_name}")
+            row = (
+                f" in row {row_names[index]}"
+                if row_names and len(row_names) == count
+                else (f" in row {index + 1}" if count > 1 else "")
+            )
+            out.error(
+                where, f"{lower_name} ({low:g}) > {upper_name} ({high:g}){row}; {lower_name} must be <= {upper_name}"
+            )
             return

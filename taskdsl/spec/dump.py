@@ -16,11 +16,11 @@ from taskdsl.spec.keys import KEYS
 from taskdsl.spec.types import (
     ControllerSpec,
     DisturbanceSpec,
+    GhcSpec,
     LimitsSpec,
     ObstacleSpec,
-    ReversePrioritySpec,
-    GhcSpec,
     PriorityRelation,
+    ReversePrioritySpec,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -67,15 +67,22 @@ def _robot(robot: RobotSpec) -> Any:
 
 
 def _controller(controller: ControllerSpec) -> dict[str, Any]:
-    return _ordered("controller", {
-        "rate": controller.rate,
-        "stiffness": _vector(controller.stiffness),
-        "regularization": controller.regularization,
-        "strategy": controller.strategy,
-        "solver": controller.solver,
-        **({"reverse_priority": _reverse_priority(controller.reverse_priority)} if controller.reverse_priority is not None else {}),
-        **({"ghc": _ghc(controller.ghc)} if controller.ghc is not None else {}),
-    })
+    return _ordered(
+        "controller",
+        {
+            "rate": controller.rate,
+            "stiffness": _vector(controller.stiffness),
+            "regularization": controller.regularization,
+            "strategy": controller.strategy,
+            "solver": controller.solver,
+            **(
+                {"reverse_priority": _reverse_priority(controller.reverse_priority)}
+                if controller.reverse_priority is not None
+                else {}
+            ),
+            **({"ghc": _ghc(controller.ghc)} if controller.ghc is not None else {}),
+        },
+    )
 
 
 def _relation(relation: PriorityRelation) -> Any:
@@ -92,28 +99,34 @@ def _ghc(settings: GhcSpec) -> dict[str, Any]:
         values["absent"] = list(settings.absent)
     if settings.schedule:
         values["schedule"] = [
-            _ordered("ghc_stage", {
-                "at": stage.at,
-                "duration": stage.duration,
-                **({"priorities": [_relation(r) for r in stage.priorities]} if stage.priorities else {}),
-                **({"insert": list(stage.insert)} if stage.insert else {}),
-                **({"remove": list(stage.remove)} if stage.remove else {}),
-            })
+            _ordered(
+                "ghc_stage",
+                {
+                    "at": stage.at,
+                    "duration": stage.duration,
+                    **({"priorities": [_relation(r) for r in stage.priorities]} if stage.priorities else {}),
+                    **({"insert": list(stage.insert)} if stage.insert else {}),
+                    **({"remove": list(stage.remove)} if stage.remove else {}),
+                },
+            )
             for stage in settings.schedule
         ]
     return _ordered("ghc", values)
 
 
 def _reverse_priority(settings: ReversePrioritySpec) -> dict[str, Any]:
-    return _ordered("reverse_priority", {
-        "lambda": settings.lambda_,
-        "damping": settings.damping,
-        "threshold": settings.threshold,
-        "activation_buffer": settings.activation_buffer,
-        "deactivation_buffer": settings.deactivation_buffer,
-        **({"joint_buffer": settings.joint_buffer} if settings.joint_buffer is not None else {}),
-        "blend": settings.blend,
-    })
+    return _ordered(
+        "reverse_priority",
+        {
+            "lambda": settings.lambda_,
+            "damping": settings.damping,
+            "threshold": settings.threshold,
+            "activation_buffer": settings.activation_buffer,
+            "deactivation_buffer": settings.deactivation_buffer,
+            **({"joint_buffer": settings.joint_buffer} if settings.joint_buffer is not None else {}),
+            "blend": settings.blend,
+        },
+    )
 
 
 def _limits(limits: LimitsSpec) -> dict[str, Any]:

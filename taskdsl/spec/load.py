@@ -26,12 +26,12 @@ from taskdsl.spec.types import (
     ROW_NAMES,
     ControllerSpec,
     DisturbanceSpec,
+    GhcSpec,
     LimitsSpec,
     ObstacleSpec,
-    ReversePrioritySpec,
-    GhcSpec,
     PriorityRelation,
     PriorityStage,
+    ReversePrioritySpec,
     RobotSpec,
     SceneSpec,
     Spec,
@@ -88,7 +88,12 @@ MAX_BYTES = 1_000_000
 MAX_DEPTH = 50
 # libyaml's parser when PyYAML was built with it (about 10x faster on large specs; same marks).
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-_OPENING = (yaml.BlockMappingStartToken, yaml.BlockSequenceStartToken, yaml.FlowMappingStartToken, yaml.FlowSequenceStartToken)
+_OPENING = (
+    yaml.BlockMappingStartToken,
+    yaml.BlockSequenceStartToken,
+    yaml.FlowMappingStartToken,
+    yaml.FlowSequenceStartToken,
+)
 _CLOSING = (yaml.BlockEndToken, yaml.FlowMappingEndToken, yaml.FlowSequenceEndToken)
 
 
@@ -111,7 +116,10 @@ class _Loader:
         root = self._compose(text)
         if root is None:
             if not self.diagnostics:
-                self.error(Location(self.filename, 1, 1), "empty spec; expected a mapping with the keys taskdsl, name and tasks")
+                self.error(
+                    Location(self.filename, 1, 1),
+                    "empty spec; expected a mapping with the keys taskdsl, name and tasks",
+                )
             self._raise()
         spec = self._spec(root)
         if self.diagnostics or spec is None:
@@ -149,7 +157,10 @@ class _Loader:
                 if isinstance(token, _OPENING):
                     depth += 1
                     if depth > MAX_DEPTH:
-                        self.error(self._mark(token.start_mark), f"the YAML is nested more than {MAX_DEPTH} levels deep; a spec needs a few")
+                        self.error(
+                            self._mark(token.start_mark),
+                            f"the YAML is nested more than {MAX_DEPTH} levels deep; a spec needs a few",
+                        )
                         return True
                 elif isinstance(token, _CLOSING):
                     depth -= 1
@@ -170,7 +181,10 @@ class _Loader:
         except yaml.reader.ReaderError as exc:
             line = text.count("\n", 0, exc.position) + 1
             col = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
-            self.error(Location(self.filename, line, col), f"YAML syntax error: control character {exc.character!r} is not allowed")
+            self.error(
+                Location(self.filename, line, col),
+                f"YAML syntax error: control character {exc.character!r} is not allowed",
+            )
         except yaml.YAMLError as exc:
             self.error(Location(self.filename), f"YAML syntax error: {exc}")
         else:
@@ -237,7 +251,9 @@ class _Loader:
     def mapping(self, node: Node, section: str, what: str) -> dict[str, _Pair] | None:
         """The entries of a mapping node; reports unknown, duplicate and missing keys."""
         if not isinstance(node, MappingNode):
-            self.error(node, f"{what} must be a mapping of keys ({', '.join(KEYS[section])}), got {self._describe(node)}")
+            self.error(
+                node, f"{what} must be a mapping of keys ({', '.join(KEYS[section])}), got {self._describe(node)}"
+            )
             return None
         try:
             # Resolve YAML merge keys (<<: *anchor) like the YAML constructor would.
@@ -257,12 +273,17 @@ class _Loader:
                 continue
             if key in entries:
                 first = self.loc(entries[key][0])
-                self.error(key_node, f"duplicate key '{key}' in {what} (first given at line {first.line}); give each key once")
+                self.error(
+                    key_node, f"duplicate key '{key}' in {what} (first given at line {first.line}); give each key once"
+                )
                 continue
             entries[key] = (key_node, value_node)
         for key in REQUIRED.get(section, ()):
             if key not in entries:
-                self.error(node, f"{what} is missing the required key '{key}' ({allowed[key][0].lower()}{allowed[key][1:].rstrip('.')})")
+                self.error(
+                    node,
+                    f"{what} is missing the required key '{key}' ({allowed[key][0].lower()}{allowed[key][1:].rstrip('.')})",
+                )
         return entries
 
     def string(self, node: Node, what: str) -> str | None:
@@ -304,7 +325,7 @@ class _Loader:
             return None
         dims = dims_for(len(items)) if callable(dims_for) else [dims_for] * len(items)
         values = []
-        for item, item_dims in zip(items, dims):
+        for item, item_dims in zip(items, dims, strict=False):
             if not isinstance(item, ScalarNode):
                 self.error(item, f"{what} must be a list of numbers, but one item is {self._describe(item)}")
                 return None
@@ -342,7 +363,10 @@ class _Loader:
             value = self._value(node) if isinstance(node, ScalarNode) else None
             if value != FORMAT_VERSION or isinstance(value, bool) or not isinstance(value, int):
                 shown = node.value if isinstance(node, ScalarNode) else self._describe(node)
-                self.error(node, f"unsupported format version {shown}; this taskdsl reads version {FORMAT_VERSION} (taskdsl: {FORMAT_VERSION})")
+                self.error(
+                    node,
+                    f"unsupported format version {shown}; this taskdsl reads version {FORMAT_VERSION} (taskdsl: {FORMAT_VERSION})",
+                )
         name = ""
         if "name" in entries:
             node = entries["name"][1]
@@ -357,8 +381,15 @@ class _Loader:
         if "scene" in entries and not self._is_null(entries["scene"][1]):
             scene = self._scene(entries["scene"][1])
         spec = Spec(
-            name=name, tasks=tasks, robot=robot, controller=controller, limits=limits, scene=scene,
-            version=version, source=self.source, loc=self.loc(root),
+            name=name,
+            tasks=tasks,
+            robot=robot,
+            controller=controller,
+            limits=limits,
+            scene=scene,
+            version=version,
+            source=self.source,
+            loc=self.loc(root),
         )
         if robot is not None and robot.loc is not None:
             self.diagnostics += check.robot_diagnostics(robot, spec.base_dir)
@@ -487,12 +518,16 @@ class _Loader:
             if names is None:
                 return None
             if len(names) != 2:
-                self.error(key_node, f"{what}: a soft priority relates two tasks, as {{'a > b': alpha}}; got {len(names)}")
+                self.error(
+                    key_node, f"{what}: a soft priority relates two tasks, as {{'a > b': alpha}}; got {len(names)}"
+                )
                 return None
             alpha = self.number(value_node, Dimension.DIMENSIONLESS, f"{what} alpha of '{names[0]} > {names[1]}'")
             if alpha is None:
                 return None
-            return PriorityRelation(names, "soft", alpha, loc=self.loc(key_node), field_locs={"alpha": self.loc(value_node)})
+            return PriorityRelation(
+                names, "soft", alpha, loc=self.loc(key_node), field_locs={"alpha": self.loc(value_node)}
+            )
         if not (isinstance(node, ScalarNode) and node.tag == "tag:yaml.org,2002:str"):
             self.error(node, f"{what}: each item must be {forms}, got {self._describe(node)}")
             return None
@@ -506,7 +541,9 @@ class _Loader:
         text = node.value if isinstance(node, ScalarNode) and isinstance(node.value, str) else None
         parts = [part.strip() for part in text.split(operator)] if text is not None else []
         if len(parts) < 2 or not all(check.IDENTIFIER.match(part) for part in parts):
-            self.error(node, f"{what}: expected {forms}, got {text!r}" if text is not None else f"{what}: expected {forms}")
+            self.error(
+                node, f"{what}: expected {forms}, got {text!r}" if text is not None else f"{what}: expected {forms}"
+            )
             return None
         return tuple(parts)
 
@@ -514,22 +551,35 @@ class _Loader:
         if self._is_null(node):
             return ()
         if not isinstance(node, SequenceNode):
-            self.error(node, f"ghc schedule must be a list of {{at, duration, priorities, insert, remove}}, got {self._describe(node)}")
+            self.error(
+                node,
+                f"ghc schedule must be a list of {{at, duration, priorities, insert, remove}}, got {self._describe(node)}",
+            )
             return None
         return tuple(self._stage(item, index) for index, item in enumerate(node.value, start=1))
 
     def _stage(self, node: Node, index: int) -> PriorityStage:
         what = f"ghc schedule entry {index}"
-        return self._record(node, "ghc_stage", what, {
-            "at": lambda n: self.number(n, Dimension.TIME, f"{what} 'at'"),
-            "duration": lambda n: self.number(n, Dimension.TIME, f"{what} duration"),
-            "priorities": lambda n: self._relations(n, f"{what} priorities"),
-            "insert": lambda n: self._names(n, f"{what} insert"),
-            "remove": lambda n: self._names(n, f"{what} remove"),
-        }, lambda values, **where: PriorityStage(**{"at": 0.0, **values}, **where))
+        return self._record(
+            node,
+            "ghc_stage",
+            what,
+            {
+                "at": lambda n: self.number(n, Dimension.TIME, f"{what} 'at'"),
+                "duration": lambda n: self.number(n, Dimension.TIME, f"{what} duration"),
+                "priorities": lambda n: self._relations(n, f"{what} priorities"),
+                "insert": lambda n: self._names(n, f"{what} insert"),
+                "remove": lambda n: self._names(n, f"{what} remove"),
+            },
+            lambda values, **where: PriorityStage(**{"at": 0.0, **values}, **where),
+        )
 
     def _read(
-        self, entries: dict[str, _Pair], readers: dict[str, Callable[[Node], Any]], values: dict[str, Any], failed: set[str]
+        self,
+        entries: dict[str, _Pair],
+        readers: dict[str, Callable[[Node], Any]],
+        values: dict[str, Any],
+        failed: set[str],
     ) -> dict[str, Location]:
         """Read each present key with its reader into ``values``; add keys that did not load to ``failed``.
 
@@ -563,8 +613,12 @@ class _Loader:
         values: dict[str, Any] = {}
         readers: dict[str, Callable[[Node], Any]] = {
             "position": self._position_limits,
-            "velocity": lambda n: None if self._is_null(n) else self.vector(n, Dimension.ANGULAR_VELOCITY, "velocity limit"),
-            "acceleration": lambda n: None if self._is_null(n) else self.vector(n, Dimension.ANGULAR_ACCELERATION, "acceleration limit"),
+            "velocity": lambda n: (
+                None if self._is_null(n) else self.vector(n, Dimension.ANGULAR_VELOCITY, "velocity limit")
+            ),
+            "acceleration": lambda n: (
+                None if self._is_null(n) else self.vector(n, Dimension.ANGULAR_ACCELERATION, "acceleration limit")
+            ),
             "torque": lambda n: None if self._is_null(n) else self.vector(n, Dimension.TORQUE, "torque limit"),
         }
         failed: set[str] = set()
@@ -582,7 +636,10 @@ class _Loader:
             return None if bound is None else ((-abs(bound),), (abs(bound),))
         if not isinstance(node, SequenceNode) or len(node.value) != 2:
             count = f"{len(node.value)} values" if isinstance(node, SequenceNode) else self._describe(node)
-            self.error(node, f"position limits: expected a pair [lower, upper] (each a number or a per-joint list) or one number for +-value, got {count}")
+            self.error(
+                node,
+                f"position limits: expected a pair [lower, upper] (each a number or a per-joint list) or one number for +-value, got {count}",
+            )
             return None
         lower = self.vector(node.value[0], Dimension.ANGLE, "lower position limit")
         upper = self.vector(node.value[1], Dimension.ANGLE, "upper position limit")
@@ -642,7 +699,12 @@ class _Loader:
         values: dict[str, Any] = {}
         field_locs = self._read(entries, readers, values, failed)
         task = TaskSpec(
-            name=name or "", type=task_type or "", subspace=subspace, **values, loc=self.loc(node), field_locs=field_locs
+            name=name or "",
+            type=task_type or "",
+            subspace=subspace,
+            **values,
+            loc=self.loc(node),
+            field_locs=field_locs,
         )
         if name is None and name_node is not None:
             failed.add("name")
@@ -657,7 +719,11 @@ class _Loader:
         """``task 'reach'`` if the task's name can be read, else ``task 3`` (its position in the list)."""
         if isinstance(node, MappingNode):
             for key_node, value_node in node.value:
-                if getattr(key_node, "value", None) == "name" and isinstance(value_node, ScalarNode) and value_node.value:
+                if (
+                    getattr(key_node, "value", None) == "name"
+                    and isinstance(value_node, ScalarNode)
+                    and value_node.value
+                ):
                     return f"task '{value_node.value}'"
         return f"task {index}"
 
@@ -671,9 +737,7 @@ class _Loader:
             if full_names is not None and count == len(full_names) and count > 1:
                 return [(dim,) for dim in full_dims]
             if full_names is not None and subspace and isinstance(subspace[0], str) and count == len(subspace):
-                return [
-                    (full_dims[full_names.index(name)],) if name in full_names else every for name in subspace
-                ]
+                return [(full_dims[full_names.index(name)],) if name in full_names else every for name in subspace]
             return [every] * count
 
         return dims_for
@@ -686,7 +750,9 @@ class _Loader:
             name = self.string(node, what)
             return None if name is None else (name,)
         if not isinstance(node, SequenceNode) or not node.value:
-            self.error(node, f"{what} must be a list of row names or a matrix (a list of rows), got {self._describe(node)}")
+            self.error(
+                node, f"{what} must be a list of row names or a matrix (a list of rows), got {self._describe(node)}"
+            )
             return None
         if all(isinstance(item, SequenceNode) for item in node.value):
             rows = [self.vector(row, Dimension.DIMENSIONLESS, f"row of the {what}") for row in node.value]
@@ -694,7 +760,10 @@ class _Loader:
         names = []
         for item in node.value:
             if not (isinstance(item, ScalarNode) and item.tag == "tag:yaml.org,2002:str"):
-                self.error(item, f"{what} must be row names (e.g. [x, z]) or a matrix [[...], [...]], got {self._describe(item)}")
+                self.error(
+                    item,
+                    f"{what} must be row names (e.g. [x, z]) or a matrix [[...], [...]], got {self._describe(item)}",
+                )
                 return None
             names.append(item.value)
         return tuple(names)
@@ -739,7 +808,9 @@ class _Loader:
             return ()
         return tuple(read(item, index) for index, item in enumerate(node.value, start=1))
 
-    def _record(self, node: Node, section: str, what: str, readers: dict[str, Callable[[Node], Any]], make: Callable[..., Any]) -> Any:
+    def _record(
+        self, node: Node, section: str, what: str, readers: dict[str, Callable[[Node], Any]], make: Callable[..., Any]
+    ) -> Any:
         """Read one scene record (tool, obstacle, disturbance) and build it with ``make``."""
         entries = self.mapping(node, section, what)
         values: dict[str, Any] = {}
@@ -750,28 +821,46 @@ class _Loader:
         return record
 
     def _tool(self, node: Node) -> ToolSpec:
-        return self._record(node, "tool", "scene tool", {
-            "frame": lambda n: self.string(n, "tool frame"),
-            "type": lambda n: self.string(n, "tool type"),
-            "size": lambda n: self.vector(n, Dimension.LENGTH, "tool size"),
-            "offset": lambda n: self.vector(n, Dimension.LENGTH, "tool offset"),
-        }, lambda values, **where: ToolSpec(**values, **where))
+        return self._record(
+            node,
+            "tool",
+            "scene tool",
+            {
+                "frame": lambda n: self.string(n, "tool frame"),
+                "type": lambda n: self.string(n, "tool type"),
+                "size": lambda n: self.vector(n, Dimension.LENGTH, "tool size"),
+                "offset": lambda n: self.vector(n, Dimension.LENGTH, "tool offset"),
+            },
+            lambda values, **where: ToolSpec(**values, **where),
+        )
 
     def _obstacle(self, node: Node, index: int) -> ObstacleSpec:
-        return self._record(node, "obstacle", f"obstacle {index}", {
-            "name": lambda n: self.string(n, "obstacle name"),
-            "type": lambda n: self.string(n, "obstacle type"),
-            "position": lambda n: self.vector(n, Dimension.LENGTH, "obstacle position"),
-            "size": lambda n: self.vector(n, Dimension.LENGTH, "obstacle size"),
-            "normal": lambda n: self.vector(n, Dimension.DIMENSIONLESS, "plane normal"),
-            "friction": lambda n: self.number(n, Dimension.DIMENSIONLESS, "obstacle friction"),
-        }, lambda values, **where: ObstacleSpec(**{"name": "", "type": "box", **values}, **where))
+        return self._record(
+            node,
+            "obstacle",
+            f"obstacle {index}",
+            {
+                "name": lambda n: self.string(n, "obstacle name"),
+                "type": lambda n: self.string(n, "obstacle type"),
+                "position": lambda n: self.vector(n, Dimension.LENGTH, "obstacle position"),
+                "size": lambda n: self.vector(n, Dimension.LENGTH, "obstacle size"),
+                "normal": lambda n: self.vector(n, Dimension.DIMENSIONLESS, "plane normal"),
+                "friction": lambda n: self.number(n, Dimension.DIMENSIONLESS, "obstacle friction"),
+            },
+            lambda values, **where: ObstacleSpec(**{"name": "", "type": "box", **values}, **where),
+        )
 
     def _disturbance(self, node: Node, index: int) -> DisturbanceSpec:
-        return self._record(node, "disturbance", f"disturbance {index}", {
-            "body": lambda n: self.string(n, "disturbance body"),
-            "force": lambda n: self.vector(n, Dimension.FORCE, "disturbance force"),
-            "torque": lambda n: self.vector(n, Dimension.TORQUE, "disturbance torque"),
-            "start": lambda n: self.number(n, Dimension.TIME, "disturbance start"),
-            "end": lambda n: self.number(n, Dimension.TIME, "disturbance end"),
-        }, lambda values, **where: DisturbanceSpec(**{"body": "", **values}, **where))
+        return self._record(
+            node,
+            "disturbance",
+            f"disturbance {index}",
+            {
+                "body": lambda n: self.string(n, "disturbance body"),
+                "force": lambda n: self.vector(n, Dimension.FORCE, "disturbance force"),
+                "torque": lambda n: self.vector(n, Dimension.TORQUE, "disturbance torque"),
+                "start": lambda n: self.number(n, Dimension.TIME, "disturbance start"),
+                "end": lambda n: self.number(n, Dimension.TIME, "disturbance end"),
+            },
+            lambda values, **where: DisturbanceSpec(**{"body": "", **values}, **where),
+        )

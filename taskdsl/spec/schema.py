@@ -30,70 +30,115 @@ def json_schema() -> dict[str, Any]:
             "A robot task specification compiled by taskdsl into a C controller (hierarchical QP). "
             "Quantities are SI numbers or strings with units, e.g. '120 deg', '20 deg/s', '5 mm', '15 Nm'."
         ),
-        **_object("spec", {
-            "taskdsl": {"const": FORMAT_VERSION},
-            "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
-            "robot": {"anyOf": [
-                {"type": "string", "enum": list(BUILTIN_ROBOTS)},
-                _object("robot", {"urdf": {"type": "string", "minLength": 1}}),
-            ]},
-            "controller": _object("controller", {
-                "rate": _quantity((Dimension.FREQUENCY,)),
-                "stiffness": _vector((Dimension.STIFFNESS,)),
-                "regularization": {"type": "number", "minimum": 0},
-                "strategy": {"enum": list(STRATEGIES)},
-                "solver": {"enum": list(SOLVERS)},
-                "reverse_priority": _nullable(_object("reverse_priority", {
-                    "lambda": {"type": "number", "minimum": 0, "maximum": 1},
-                    "damping": {"type": "number", "minimum": 0},
-                    "threshold": {"type": "number", "exclusiveMinimum": 0},
-                    "activation_buffer": {"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"type": "string"}]},
-                    "deactivation_buffer": {"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"type": "string"}]},
-                    "joint_buffer": _quantity((Dimension.ANGULAR_VELOCITY,)),
-                    "blend": {"type": "boolean"},
-                })),
-                "ghc": _nullable(_ghc()),
-            }),
-            "limits": _object("limits", {
-                "position": {"anyOf": [
-                    _quantity(angle),
-                    {"type": "array", "minItems": 2, "maxItems": 2, "items": _vector(angle)},
-                    {"type": "null"},
-                ]},
-                "velocity": _nullable(_vector((Dimension.ANGULAR_VELOCITY,))),
-                "acceleration": _nullable(_vector((Dimension.ANGULAR_ACCELERATION,))),
-                "torque": _nullable(_vector((Dimension.TORQUE,))),
-            }),
-            "tasks": {"type": "array", "minItems": 1, "items": _task()},
-            "scene": _nullable(_scene()),
-        }),
+        **_object(
+            "spec",
+            {
+                "taskdsl": {"const": FORMAT_VERSION},
+                "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+                "robot": {
+                    "anyOf": [
+                        {"type": "string", "enum": list(BUILTIN_ROBOTS)},
+                        _object("robot", {"urdf": {"type": "string", "minLength": 1}}),
+                    ]
+                },
+                "controller": _object(
+                    "controller",
+                    {
+                        "rate": _quantity((Dimension.FREQUENCY,)),
+                        "stiffness": _vector((Dimension.STIFFNESS,)),
+                        "regularization": {"type": "number", "minimum": 0},
+                        "strategy": {"enum": list(STRATEGIES)},
+                        "solver": {"enum": list(SOLVERS)},
+                        "reverse_priority": _nullable(
+                            _object(
+                                "reverse_priority",
+                                {
+                                    "lambda": {"type": "number", "minimum": 0, "maximum": 1},
+                                    "damping": {"type": "number", "minimum": 0},
+                                    "threshold": {"type": "number", "exclusiveMinimum": 0},
+                                    "activation_buffer": {
+                                        "anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"type": "string"}]
+                                    },
+                                    "deactivation_buffer": {
+                                        "anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"type": "string"}]
+                                    },
+                                    "joint_buffer": _quantity((Dimension.ANGULAR_VELOCITY,)),
+                                    "blend": {"type": "boolean"},
+                                },
+                            )
+                        ),
+                        "ghc": _nullable(_ghc()),
+                    },
+                ),
+                "limits": _object(
+                    "limits",
+                    {
+                        "position": {
+                            "anyOf": [
+                                _quantity(angle),
+                                {"type": "array", "minItems": 2, "maxItems": 2, "items": _vector(angle)},
+                                {"type": "null"},
+                            ]
+                        },
+                        "velocity": _nullable(_vector((Dimension.ANGULAR_VELOCITY,))),
+                        "acceleration": _nullable(_vector((Dimension.ANGULAR_ACCELERATION,))),
+                        "torque": _nullable(_vector((Dimension.TORQUE,))),
+                    },
+                ),
+                "tasks": {"type": "array", "minItems": 1, "items": _task()},
+                "scene": _nullable(_scene()),
+            },
+        ),
     }
 
 
 def _ghc() -> dict[str, Any]:
     name = {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"}
     names = {"anyOf": [name, {"type": "array", "items": name}, {"type": "null"}]}
-    relation = {"anyOf": [
-        {"type": "string", "pattern": r"^\s*[A-Za-z_][A-Za-z0-9_]*(\s*>\s*[A-Za-z_][A-Za-z0-9_]*)+\s*$"},
-        {"type": "string", "pattern": r"^\s*[A-Za-z_][A-Za-z0-9_]*(\s*=\s*[A-Za-z_][A-Za-z0-9_]*)+\s*$"},
-        {"type": "object", "minProperties": 1, "maxProperties": 1,
-         "patternProperties": {r"^\s*[A-Za-z_][A-Za-z0-9_]*\s*>\s*[A-Za-z_][A-Za-z0-9_]*\s*$": {"type": "number", "minimum": 0, "maximum": 1}},
-         "additionalProperties": False},
-    ]}
+    relation = {
+        "anyOf": [
+            {"type": "string", "pattern": r"^\s*[A-Za-z_][A-Za-z0-9_]*(\s*>\s*[A-Za-z_][A-Za-z0-9_]*)+\s*$"},
+            {"type": "string", "pattern": r"^\s*[A-Za-z_][A-Za-z0-9_]*(\s*=\s*[A-Za-z_][A-Za-z0-9_]*)+\s*$"},
+            {
+                "type": "object",
+                "minProperties": 1,
+                "maxProperties": 1,
+                "patternProperties": {
+                    r"^\s*[A-Za-z_][A-Za-z0-9_]*\s*>\s*[A-Za-z_][A-Za-z0-9_]*\s*$": {
+                        "type": "number",
+                        "minimum": 0,
+                        "maximum": 1,
+                    }
+                },
+                "additionalProperties": False,
+            },
+        ]
+    }
     relations = {"anyOf": [relation, {"type": "array", "items": relation}, {"type": "null"}]}
     time = _quantity((Dimension.TIME,))
-    return _object("ghc", {
-        "tolerance": {"type": "number", "exclusiveMinimum": 0},
-        "priorities": relations,
-        "absent": names,
-        "schedule": _nullable({"type": "array", "items": _object("ghc_stage", {
-            "at": time,
-            "duration": time,
+    return _object(
+        "ghc",
+        {
+            "tolerance": {"type": "number", "exclusiveMinimum": 0},
             "priorities": relations,
-            "insert": names,
-            "remove": names,
-        })}),
-    })
+            "absent": names,
+            "schedule": _nullable(
+                {
+                    "type": "array",
+                    "items": _object(
+                        "ghc_stage",
+                        {
+                            "at": time,
+                            "duration": time,
+                            "priorities": relations,
+                            "insert": names,
+                            "remove": names,
+                        },
+                    ),
+                }
+            ),
+        },
+    )
 
 
 def _object(section: str, properties: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -129,24 +174,33 @@ def _nullable(schema: dict[str, Any]) -> dict[str, Any]:
 def _task() -> dict[str, Any]:
     every_unit = unique(tuple(dim for dims in ROW_DIMENSIONS.values() for dim in dims))
     bound = _nullable(_vector(every_unit))
-    number_rows = {"type": "array", "minItems": 1, "items": {"type": "array", "minItems": 1, "items": {"type": "number"}}}
-    task = _object("task", {
-        "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
-        "type": {"enum": list(TASK_TYPES)},
-        "priority": {"type": "integer", "minimum": 1},
-        "frame": {"type": ["string", "null"]},
-        "subspace": {"anyOf": [
-            {"type": "string"},
-            {"type": "array", "minItems": 1, "items": {"type": "string"}},
-            number_rows,
-        ]},
-        "target": {"anyOf": [{"const": "initial"}, bound]},
-        "min": bound,
-        "max": bound,
-        "gain": {"anyOf": [_vector((Dimension.RATE,)), number_rows]},
-        "weight": {"type": "number", "exclusiveMinimum": 0},
-        "expr": {"type": ["string", "null"]},
-    })
+    number_rows = {
+        "type": "array",
+        "minItems": 1,
+        "items": {"type": "array", "minItems": 1, "items": {"type": "number"}},
+    }
+    task = _object(
+        "task",
+        {
+            "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+            "type": {"enum": list(TASK_TYPES)},
+            "priority": {"type": "integer", "minimum": 1},
+            "frame": {"type": ["string", "null"]},
+            "subspace": {
+                "anyOf": [
+                    {"type": "string"},
+                    {"type": "array", "minItems": 1, "items": {"type": "string"}},
+                    number_rows,
+                ]
+            },
+            "target": {"anyOf": [{"const": "initial"}, bound]},
+            "min": bound,
+            "max": bound,
+            "gain": {"anyOf": [_vector((Dimension.RATE,)), number_rows]},
+            "weight": {"type": "number", "exclusiveMinimum": 0},
+            "expr": {"type": ["string", "null"]},
+        },
+    )
     # Per task type: the units its values take, and whether it needs a frame.
     rules = []
     for task_type, dims in ROW_DIMENSIONS.items():
@@ -154,7 +208,9 @@ def _task() -> dict[str, Any]:
             rules.append({"if": _type_is(task_type), "then": {"required": ["expr"]}})
             continue
         values = _nullable(_vector(unique(dims)))
-        then: dict[str, Any] = {"properties": {"target": {"anyOf": [{"const": "initial"}, values]}, "min": values, "max": values}}
+        then: dict[str, Any] = {
+            "properties": {"target": {"anyOf": [{"const": "initial"}, values]}, "min": values, "max": values}
+        }
         if task_type in CARTESIAN_TYPES:
             then["required"] = ["frame"]
         rules.append({"if": _type_is(task_type), "then": then})
@@ -168,29 +224,53 @@ def _type_is(task_type: str) -> dict[str, Any]:
 
 def _scene() -> dict[str, Any]:
     length, point = (Dimension.LENGTH,), {"type": "array", "minItems": 3, "maxItems": 3}
-    return _object("scene", {
-        "initial": _nullable(_vector((Dimension.ANGLE,))),
-        "duration": _quantity((Dimension.TIME,)),
-        "timestep": _quantity((Dimension.TIME,)),
-        "tool": _nullable(_object("tool", {
-            "frame": {"type": "string"},
-            "type": {"enum": list(TOOL_TYPES)},
-            "size": _vector(length),
-            "offset": {**point, "items": _quantity(length)},
-        })),
-        "obstacles": _nullable({"type": "array", "items": _object("obstacle", {
-            "name": {"type": "string"},
-            "type": {"enum": list(OBSTACLE_TYPES)},
-            "position": {**point, "items": _quantity(length)},
-            "size": {**point, "items": _quantity(length)},
-            "normal": {**point, "items": {"type": "number"}},
-            "friction": {"type": "number", "minimum": 0},
-        })}),
-        "disturbances": _nullable({"type": "array", "items": _object("disturbance", {
-            "body": {"type": "string"},
-            "force": {**point, "items": _quantity((Dimension.FORCE,))},
-            "torque": {**point, "items": _quantity((Dimension.TORQUE,))},
-            "start": _quantity((Dimension.TIME,)),
-            "end": _quantity((Dimension.TIME,)),
-        })}),
-    })
+    return _object(
+        "scene",
+        {
+            "initial": _nullable(_vector((Dimension.ANGLE,))),
+            "duration": _quantity((Dimension.TIME,)),
+            "timestep": _quantity((Dimension.TIME,)),
+            "tool": _nullable(
+                _object(
+                    "tool",
+                    {
+                        "frame": {"type": "string"},
+                        "type": {"enum": list(TOOL_TYPES)},
+                        "size": _vector(length),
+                        "offset": {**point, "items": _quantity(length)},
+                    },
+                )
+            ),
+            "obstacles": _nullable(
+                {
+                    "type": "array",
+                    "items": _object(
+                        "obstacle",
+                        {
+                            "name": {"type": "string"},
+                            "type": {"enum": list(OBSTACLE_TYPES)},
+                            "position": {**point, "items": _quantity(length)},
+                            "size": {**point, "items": _quantity(length)},
+                            "normal": {**point, "items": {"type": "number"}},
+                            "friction": {"type": "number", "minimum": 0},
+                        },
+                    ),
+                }
+            ),
+            "disturbances": _nullable(
+                {
+                    "type": "array",
+                    "items": _object(
+                        "disturbance",
+                        {
+                            "body": {"type": "string"},
+                            "force": {**point, "items": _quantity((Dimension.FORCE,))},
+                            "torque": {**point, "items": _quantity((Dimension.TORQUE,))},
+                            "start": _quantity((Dimension.TIME,)),
+                            "end": _quantity((Dimension.TIME,)),
+                        },
+                    ),
+                }
+            ),
+        },
+    )

@@ -99,7 +99,9 @@ def _instance(cls: type) -> Kind:
 
 
 def _records(cls: type) -> Kind:
-    return (lambda value: isinstance(value, tuple) and all(isinstance(item, cls) for item in value)), f"a list of {cls.__name__}"
+    return (
+        lambda value: isinstance(value, tuple) and all(isinstance(item, cls) for item in value)
+    ), f"a list of {cls.__name__}"
 
 
 TEXT: Kind = (lambda value: isinstance(value, str), "a string")
@@ -107,13 +109,21 @@ NUMBER: Kind = (_is_real, "a number")
 INTEGER: Kind = (_is_real, "an integer")  # 1.5 has the kind; check_spec refuses it, located
 VECTOR: Kind = (_is_vector, "a number or a list of numbers")
 MATRIX_OR_VECTOR: Kind = (
-    lambda value: _is_real(value) or _is_vector(value) or (isinstance(value, tuple) and all(_is_vector(row) for row in value)),
+    lambda value: (
+        _is_real(value) or _is_vector(value) or (isinstance(value, tuple) and all(_is_vector(row) for row in value))
+    ),
     "a number, a list of numbers or a matrix (a list of rows)",
 )
-TEXTS: Kind = (lambda value: isinstance(value, tuple) and all(isinstance(item, str) for item in value), "a list of strings")
+TEXTS: Kind = (
+    lambda value: isinstance(value, tuple) and all(isinstance(item, str) for item in value),
+    "a list of strings",
+)
 BOOLEAN: Kind = (lambda value: isinstance(value, bool), "true or false")
 BOUND: Kind = _optional(VECTOR)
-PAIR: Kind = (lambda value: isinstance(value, tuple) and all(_is_vector(side) for side in value), "a pair (lower, upper) of numbers or lists")
+PAIR: Kind = (
+    lambda value: isinstance(value, tuple) and all(_is_vector(side) for side in value),
+    "a pair (lower, upper) of numbers or lists",
+)
 
 
 def check_kinds(record: Any, kinds: dict[str, Kind]) -> None:
@@ -128,7 +138,9 @@ def check_kinds(record: Any, kinds: dict[str, Kind]) -> None:
         if not test(value):
             name = getattr(record, "name", None)
             label = type(record).__name__ + (f" {name!r}" if key != "name" and isinstance(name, str) and name else "")
-            raise SpecError(f"{label}: {key} must be {allowed}, got {value!r} ({type(value).__name__})", record.where(key))
+            raise SpecError(
+                f"{label}: {key} must be {allowed}, got {value!r} ({type(value).__name__})", record.where(key)
+            )
 
 
 class _Located:
@@ -204,7 +216,9 @@ class ReversePrioritySpec(_Located):
 
 
 _PRIORITY_RELATION_KINDS: dict[str, Kind] = {
-    "tasks": TEXTS, "kind": (lambda kind: kind in ("strict", "soft", "equal"), "'strict', 'soft' or 'equal'"), "alpha": NUMBER,
+    "tasks": TEXTS,
+    "kind": (lambda kind: kind in ("strict", "soft", "equal"), "'strict', 'soft' or 'equal'"),
+    "alpha": NUMBER,
 }
 
 
@@ -240,7 +254,13 @@ class PriorityRelation(_Located):
         check_kinds(self, _PRIORITY_RELATION_KINDS)
 
 
-_PRIORITY_STAGE_KINDS: dict[str, Kind] = {"at": NUMBER, "duration": NUMBER, "priorities": _records(PriorityRelation), "insert": TEXTS, "remove": TEXTS}
+_PRIORITY_STAGE_KINDS: dict[str, Kind] = {
+    "at": NUMBER,
+    "duration": NUMBER,
+    "priorities": _records(PriorityRelation),
+    "insert": TEXTS,
+    "remove": TEXTS,
+}
 
 
 @dataclass(frozen=True)
@@ -272,7 +292,12 @@ class PriorityStage(_Located):
         check_kinds(self, _PRIORITY_STAGE_KINDS)
 
 
-_GHC_SPEC_KINDS: dict[str, Kind] = {"tolerance": NUMBER, "priorities": _records(PriorityRelation), "absent": TEXTS, "schedule": _records(PriorityStage)}
+_GHC_SPEC_KINDS: dict[str, Kind] = {
+    "tolerance": NUMBER,
+    "priorities": _records(PriorityRelation),
+    "absent": TEXTS,
+    "schedule": _records(PriorityStage),
+}
 
 
 @dataclass(frozen=True)
@@ -305,8 +330,13 @@ class GhcSpec(_Located):
 
 
 _CONTROLLER_SPEC_KINDS: dict[str, Kind] = {
-    "rate": NUMBER, "stiffness": VECTOR, "regularization": NUMBER, "strategy": TEXT, "solver": TEXT,
-    "reverse_priority": _optional(_instance(ReversePrioritySpec)), "ghc": _optional(_instance(GhcSpec)),
+    "rate": NUMBER,
+    "stiffness": VECTOR,
+    "regularization": NUMBER,
+    "strategy": TEXT,
+    "solver": TEXT,
+    "reverse_priority": _optional(_instance(ReversePrioritySpec)),
+    "ghc": _optional(_instance(GhcSpec)),
 }
 
 
@@ -328,7 +358,10 @@ class ControllerSpec(_Located):
         check_kinds(self, _CONTROLLER_SPEC_KINDS)
 
 
-_LIMITS_SPEC_KINDS: dict[str, Kind] = {"position": _optional(PAIR), **dict.fromkeys(("velocity", "acceleration", "torque"), _optional(VECTOR))}
+_LIMITS_SPEC_KINDS: dict[str, Kind] = {
+    "position": _optional(PAIR),
+    **dict.fromkeys(("velocity", "acceleration", "torque"), _optional(VECTOR)),
+}
 
 
 @dataclass(frozen=True)
@@ -353,10 +386,16 @@ class LimitsSpec(_Located):
 
 
 _TASK_SPEC_KINDS: dict[str, Kind] = {
-    "name": TEXT, "type": TEXT, "priority": INTEGER, "frame": _optional(TEXT),
+    "name": TEXT,
+    "type": TEXT,
+    "priority": INTEGER,
+    "frame": _optional(TEXT),
     "subspace": _optional((lambda v: TEXTS[0](v) or MATRIX_OR_VECTOR[0](v), "row names or a matrix (a list of rows)")),
-    "target": (lambda v: v == "initial" or BOUND[0](v), "'initial', " + BOUND[1]), "min": BOUND, "max": BOUND,
-    "gain": MATRIX_OR_VECTOR, "weight": NUMBER,
+    "target": (lambda v: v == "initial" or BOUND[0](v), "'initial', " + BOUND[1]),
+    "min": BOUND,
+    "max": BOUND,
+    "gain": MATRIX_OR_VECTOR,
+    "weight": NUMBER,
 }
 
 
@@ -440,7 +479,14 @@ class TaskSpec(_Located):
         return self.min, self.max
 
 
-_OBSTACLE_SPEC_KINDS: dict[str, Kind] = {"name": TEXT, "type": TEXT, "position": VECTOR, "size": VECTOR, "normal": VECTOR, "friction": NUMBER}
+_OBSTACLE_SPEC_KINDS: dict[str, Kind] = {
+    "name": TEXT,
+    "type": TEXT,
+    "position": VECTOR,
+    "size": VECTOR,
+    "normal": VECTOR,
+    "friction": NUMBER,
+}
 
 
 @dataclass(frozen=True)
@@ -483,7 +529,13 @@ class ToolSpec(_Located):
         check_kinds(self, _TOOL_SPEC_KINDS)
 
 
-_DISTURBANCE_SPEC_KINDS: dict[str, Kind] = {"body": TEXT, "force": VECTOR, "torque": VECTOR, "start": NUMBER, "end": NUMBER}
+_DISTURBANCE_SPEC_KINDS: dict[str, Kind] = {
+    "body": TEXT,
+    "force": VECTOR,
+    "torque": VECTOR,
+    "start": NUMBER,
+    "end": NUMBER,
+}
 
 
 @dataclass(frozen=True)
@@ -506,8 +558,12 @@ class DisturbanceSpec(_Located):
 
 
 _SCENE_SPEC_KINDS: dict[str, Kind] = {
-    "initial": _optional(VECTOR), "duration": NUMBER, "timestep": NUMBER, "tool": _optional(_instance(ToolSpec)),
-    "obstacles": _records(ObstacleSpec), "disturbances": _records(DisturbanceSpec),
+    "initial": _optional(VECTOR),
+    "duration": NUMBER,
+    "timestep": NUMBER,
+    "tool": _optional(_instance(ToolSpec)),
+    "obstacles": _records(ObstacleSpec),
+    "disturbances": _records(DisturbanceSpec),
 }
 
 
@@ -533,7 +589,8 @@ class SceneSpec(_Located):
 
 
 _SPEC_KINDS: dict[str, Kind] = {
-    "name": TEXT, "tasks": _records(TaskSpec),
+    "name": TEXT,
+    "tasks": _records(TaskSpec),
     "robot": _instance(RobotSpec),
     "controller": _instance(ControllerSpec),
     "limits": _instance(LimitsSpec),

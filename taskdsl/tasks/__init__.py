@@ -51,6 +51,8 @@ def bind_tasks(spec: Spec, robot: Robot, kinematics: SymbolicKinematics, context
     return rows
 
 
-def make_context(robot: Robot, kinematics: SymbolicKinematics, parameters: ParameterTable, stiffness: ca.SX, source: str) -> TaskContext:
+def make_context(
+    robot: Robot, kinematics: SymbolicKinematics, parameters: ParameterTable, stiffness: ca.SX, source: str
+) -> TaskContext:
     n = robot.nq
     return TaskContext(robot, kinematics, ca.SX.sym("q", n), ca.SX.sym("q_v", n), stiffness, parameters, source)

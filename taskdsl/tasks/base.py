@@ -66,7 +66,9 @@ class ParameterTable:
     def size(self) -> int:
         return self._size
 
-    def add(self, name: str, default: np.ndarray | float, shape: tuple[int, int] | None = None, initial: bool = False) -> ca.SX:
+    def add(
+        self, name: str, default: np.ndarray | float, shape: tuple[int, int] | None = None, initial: bool = False
+    ) -> ca.SX:
         """Adds a parameter block and returns its symbol (column-major if a matrix)."""
         value = np.asarray(default, dtype=float)
         if shape is None:
@@ -198,7 +200,11 @@ class Task:
             return selection @ array
         raise self.error(
             f"'{key}' of task '{self.spec.name}' has {array.size} values; expected {k}"
-            + (f" (subspace) or {m} (rows {', '.join(self.row_names)})" if m != k else f" ({', '.join(self.row_names)})"),
+            + (
+                f" (subspace) or {m} (rows {', '.join(self.row_names)})"
+                if m != k
+                else f" ({', '.join(self.row_names)})"
+            ),
             key,
         )
 
@@ -234,6 +240,7 @@ class Task:
                 )
             sides.append(array)
         box_lower, box_upper = sides
+
         def image(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             """sum_j S_ij (a_j where S_ij > 0, b_j where S_ij < 0); entries with S_ij = 0 add 0."""
             with np.errstate(invalid="ignore"):  # 0 * inf in the branch np.where drops
@@ -278,7 +285,9 @@ class Task:
         lower = params.add(f"{spec.name}.min", finite(lower_default), initial=initial)
         upper = params.add(f"{spec.name}.max", finite(upper_default), initial=initial)
         gain_matrix = self._gain(k)
-        if not np.array_equal(lower_default, upper_default) and np.count_nonzero(gain_matrix - np.diag(np.diag(gain_matrix))):
+        if not np.array_equal(lower_default, upper_default) and np.count_nonzero(
+            gain_matrix - np.diag(np.diag(gain_matrix))
+        ):
             # Lambda (min - sigma) <= A qdot <= Lambda (max - sigma) bounds each row by its own
             # distances only for a diagonal Lambda: coupled rows can cross the bounds even
             # inside the range (and an open side would leak into the other rows).
@@ -297,8 +306,19 @@ class Task:
             initial_rows = [(f"{spec.name}.min", start), (f"{spec.name}.max", start)]
         initial_rows += self.extra_initial() if initial else []
         names = tuple(_row_label(self.row_names, selection, i) for i in range(k))
-        return TaskRows(spec.name, spec.priority, spec.weight, names, value, jacobian, lower, upper,
-                        velocity_lower, velocity_upper, initial_rows)
+        return TaskRows(
+            spec.name,
+            spec.priority,
+            spec.weight,
+            names,
+            value,
+            jacobian,
+            lower,
+            upper,
+            velocity_lower,
+            velocity_upper,
+            initial_rows,
+        )
 
 
 def _velocity_bound(gain: ca.SX, bound: ca.SX, value: ca.SX, side: int) -> ca.SX:
@@ -315,4 +335,3 @@ def _row_label(row_names: tuple[str, ...], selection: np.ndarray, i: int) -> str
     if hits.size == 1 and abs(row[hits[0]] - 1.0) < 1e-12:
         return row_names[hits[0]]
     return f"s{i}"
-

@@ -108,7 +108,10 @@ class PoseTask(_OrientationPart, _FrameTask):
         rotation_target = None
         if target not in (None, "initial"):
             if len(target) != 6:
-                raise self.error(f"'target' of pose task '{self.spec.name}' needs 6 values (x y z rx ry rz), got {len(target)}", "target")
+                raise self.error(
+                    f"'target' of pose task '{self.spec.name}' needs 6 values (x y z rx ry rz), got {len(target)}",
+                    "target",
+                )
             rotation_target = target[3:]
         position = self.context.kinematics.position(self.frame, self.context.q_v)
         return ca.vertcat(position, self._reference(rotation_target))

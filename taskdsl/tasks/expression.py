@@ -27,11 +27,22 @@ import casadi as ca
 from taskdsl.errors import SpecError
 from taskdsl.tasks.base import Task
 
-_TOKEN = re.compile(r"\s*(?:(?P<number>\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z_0-9]*)|(?P<op>[-+*/^().,\[\]]))")
+_TOKEN = re.compile(
+    r"\s*(?:(?P<number>\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z_0-9]*)|(?P<op>[-+*/^().,\[\]]))"
+)
 
 _UNARY = {
-    "sin": ca.sin, "cos": ca.cos, "tan": ca.tan, "asin": ca.asin, "acos": ca.acos, "atan": ca.atan,
-    "sqrt": ca.sqrt, "abs": ca.fabs, "exp": ca.exp, "log": ca.log, "norm": ca.norm_2,
+    "sin": ca.sin,
+    "cos": ca.cos,
+    "tan": ca.tan,
+    "asin": ca.asin,
+    "acos": ca.acos,
+    "atan": ca.atan,
+    "sqrt": ca.sqrt,
+    "abs": ca.fabs,
+    "exp": ca.exp,
+    "log": ca.log,
+    "norm": ca.norm_2,
 }
 _BINARY = {"atan2": ca.atan2, "min": ca.fmin, "max": ca.fmax, "dot": ca.dot, "cross": ca.cross}
 FUNCTIONS = tuple(sorted([*_UNARY, *_BINARY, "position", "rotation"]))
@@ -71,7 +82,14 @@ class _Token:
 
 
 class _Parser:
-    def __init__(self, text: str, quantities: Quantities, fail: Callable[[str, int], SpecError], frames: tuple[str, ...], joints: tuple[str, ...]):
+    def __init__(
+        self,
+        text: str,
+        quantities: Quantities,
+        fail: Callable[[str, int], SpecError],
+        frames: tuple[str, ...],
+        joints: tuple[str, ...],
+    ):
         self.text, self.quantities, self.fail = text, quantities, fail
         self.frames, self.joints = frames, joints
         self.tokens = self._tokenize(text)
@@ -171,11 +189,16 @@ class _Parser:
                     if value.shape[1] != 1:
                         raise self.fail("index a matrix with [row, column]", token.pos)
                     if indices[0] >= value.shape[0]:
-                        raise self.fail(f"index {indices[0]} out of range; the value has {value.shape[0]} entries", token.pos)
+                        raise self.fail(
+                            f"index {indices[0]} out of range; the value has {value.shape[0]} entries", token.pos
+                        )
                     value = value[indices[0]]
                 else:
                     if indices[0] >= value.shape[0] or indices[1] >= value.shape[1]:
-                        raise self.fail(f"index [{indices[0]}, {indices[1]}] out of range for a {value.shape[0]}x{value.shape[1]} value", token.pos)
+                        raise self.fail(
+                            f"index [{indices[0]}, {indices[1]}] out of range for a {value.shape[0]}x{value.shape[1]} value",
+                            token.pos,
+                        )
                     value = value[indices[0], indices[1]]
         return value
 
@@ -232,7 +255,9 @@ class _Parser:
         if len(args) != wanted:
             raise self.fail(f"'{name}' takes {wanted} argument{'s' if wanted > 1 else ''}, got {len(args)}", token.pos)
         if name in ("dot", "cross") and (args[0].shape != args[1].shape or (name == "cross" and args[0].numel() != 3)):
-            raise self.fail(f"'{name}' needs two vectors of the same size{' (3)' if name == 'cross' else ''}", token.pos)
+            raise self.fail(
+                f"'{name}' needs two vectors of the same size{' (3)' if name == 'cross' else ''}", token.pos
+            )
         return _UNARY[name](args[0]) if wanted == 1 else _BINARY[name](*args)
 
 
@@ -248,12 +273,18 @@ class ExpressionTask(Task):
             location = self.spec.where("expr")
 
             def fail(message: str, pos: int) -> SpecError:
-                return SpecError(f"in expression of task '{self.spec.name}' at character {pos + 1}: {message}", location)
+                return SpecError(
+                    f"in expression of task '{self.spec.name}' at character {pos + 1}: {message}", location
+                )
 
             robot = self.context.robot
             value = _Parser(expr, quantities, fail, robot.frame_names, robot.joint_names).parse()
         else:
-            raise self.error(f"'expr' of task '{self.spec.name}' must be a string formula (or a callable in Python)", "expr")
+            raise self.error(
+                f"'expr' of task '{self.spec.name}' must be a string formula (or a callable in Python)", "expr"
+            )
         value = ca.vec(value)
-        self.row_names = tuple(f"{self.spec.name}[{i}]" for i in range(value.shape[0])) if value.shape[0] > 1 else (self.spec.name,)
+        self.row_names = (
+            tuple(f"{self.spec.name}[{i}]" for i in range(value.shape[0])) if value.shape[0] > 1 else (self.spec.name,)
+        )
         return value

@@ -15,7 +15,9 @@ TABLE2 = (SPECS / "table2_point_to_point.yaml").read_text()
 
 
 def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "taskdsl", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "taskdsl", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
 
 
 def test_validate_a_shipped_spec():
@@ -28,7 +30,12 @@ def test_validate_a_shipped_spec():
 def test_inspect_prints_the_levels():
     result = run("inspect", SPECS / "table3_cup_holding.yaml")
     assert result.returncode == 0, result.stderr
-    for text in ("level 0 (hard): joint safety bounds", "level 1 (priority 1)", "stay_in_box [position]", "min [0.2, 0.2, 0.4]"):
+    for text in (
+        "level 0 (hard): joint safety bounds",
+        "level 1 (priority 1)",
+        "stay_in_box [position]",
+        "min [0.2, 0.2, 0.4]",
+    ):
         assert text in result.stdout
 
 
@@ -48,14 +55,60 @@ def _line_col(text: str, needle: str) -> tuple[int, int]:
 # Errors found only when the spec is bound to the robot: (edit of Table II, text at the
 # reported location, key phrase of the message).
 BIND_ERRORS = [
-    (("frame: tool\n", "frame: tool0\n"), "tool0", "unknown frame 'tool0' in task 'contact_force'; available: base_link"),
+    (
+        ("frame: tool\n", "frame: tool0\n"),
+        "tool0",
+        "unknown frame 'tool0' in task 'contact_force'; available: base_link",
+    ),
     (("target: 0, gain: 0.3}", "target: [0, 0], gain: 0.3}"), "target: [0, 0]", "has 2 values; expected 7"),
-    (("{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}", "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3, subspace: [joint1, elbow]}"), "subspace: [joint1", "unknown row 'elbow'"),
-    (("{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}", "{name: posture, priority: 4, type: expression, expr: 'position(tool).z - posit(link4).z', min: 0.1, gain: 0.3}"), "expr:", "unknown function 'posit'"),
-    (("{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}", "{name: posture, priority: 4, type: expression, expr: 'position(hand).z', min: 0.1, gain: 0.3}"), "expr:", "unknown frame 'hand'"),
-    (("{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}", "{name: posture, priority: 4, type: expression, expr: 'position(tool).z +', min: 0.1, gain: 0.3}"), "expr:", "expected a number, name or '(', found the end"),
-    (("{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}", "{name: posture, priority: 4, type: expression, expr: '__import__(os)', min: 0.1, gain: 0.3}"), "expr:", "unknown function '__import__'"),
-    (("{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}", "{name: posture, priority: 4, type: joint_position, target: 0, gain: [1, 2]}"), "gain: [1, 2]", "gain of task 'posture' must be a scalar, 7 values or a 7x7 matrix"),
+    (
+        (
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}",
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3, subspace: [joint1, elbow]}",
+        ),
+        "subspace: [joint1",
+        "unknown row 'elbow'",
+    ),
+    (
+        (
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}",
+            "{name: posture, priority: 4, type: expression, expr: 'position(tool).z - posit(link4).z', min: 0.1, gain: 0.3}",
+        ),
+        "expr:",
+        "unknown function 'posit'",
+    ),
+    (
+        (
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}",
+            "{name: posture, priority: 4, type: expression, expr: 'position(hand).z', min: 0.1, gain: 0.3}",
+        ),
+        "expr:",
+        "unknown frame 'hand'",
+    ),
+    (
+        (
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}",
+            "{name: posture, priority: 4, type: expression, expr: 'position(tool).z +', min: 0.1, gain: 0.3}",
+        ),
+        "expr:",
+        "expected a number, name or '(', found the end",
+    ),
+    (
+        (
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}",
+            "{name: posture, priority: 4, type: expression, expr: '__import__(os)', min: 0.1, gain: 0.3}",
+        ),
+        "expr:",
+        "unknown function '__import__'",
+    ),
+    (
+        (
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}",
+            "{name: posture, priority: 4, type: joint_position, target: 0, gain: [1, 2]}",
+        ),
+        "gain: [1, 2]",
+        "gain of task 'posture' must be a scalar, 7 values or a 7x7 matrix",
+    ),
     (("robot: lwr4", "robot: {urdf: missing.urdf}"), "missing.urdf", "missing.urdf"),
 ]
 
@@ -76,7 +129,9 @@ def test_binding_errors_are_located(tmp_path, edit, needle, message):
 
 
 def test_several_errors_are_all_reported(tmp_path):
-    text = TABLE2.replace("frame: tool\n", "frame: tool0\n").replace("target: 0, gain: 0.3}", "target: [0, 0], gain: 0.3}")
+    text = TABLE2.replace("frame: tool\n", "frame: tool0\n").replace(
+        "target: 0, gain: 0.3}", "target: [0, 0], gain: 0.3}"
+    )
     path = tmp_path / "spec.yaml"
     path.write_text(text)
     result = run("validate", path)

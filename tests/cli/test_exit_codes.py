@@ -37,8 +37,14 @@ TIMEOUT = 300
 
 
 def run_cli(args: list[str], env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "taskdsl", *args], capture_output=True, text=True, cwd=ROOT,
-                          env={**os.environ, **(env or {})}, timeout=TIMEOUT)
+    return subprocess.run(
+        [sys.executable, "-m", "taskdsl", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, **(env or {})},
+        timeout=TIMEOUT,
+    )
 
 
 @pytest.fixture()
@@ -55,7 +61,15 @@ def private_cache(tmp_path):
 def test_every_code_is_distinct_and_documented():
     codes = [code for code, _ in EXIT_CODES]
     assert len(set(codes)) == len(codes) and codes == sorted(codes)
-    classes = (TaskdslError, SpecError, ToolchainError, CompileError, SimulationUnstable, SimulationError, InternalError)
+    classes = (
+        TaskdslError,
+        SpecError,
+        ToolchainError,
+        CompileError,
+        SimulationUnstable,
+        SimulationError,
+        InternalError,
+    )
     assert {cls.exit_code for cls in classes} | {0, 130} == set(codes)
     help_text = run_cli(["--help"]).stdout
     readme = (ROOT / "README.md").read_text()
@@ -84,8 +98,10 @@ def test_a_usage_error_is_2():
 def test_a_missing_compiler_is_3(tmp_path, private_cache):
     empty = tmp_path / "bin"
     empty.mkdir()
-    result = run_cli(["compile", str(TABLE3), "-o", str(tmp_path / "out")],
-                     env={"CC": "/nonexistent/cc", "PATH": str(empty), "TASKDSL_CACHE": str(private_cache)})
+    result = run_cli(
+        ["compile", str(TABLE3), "-o", str(tmp_path / "out")],
+        env={"CC": "/nonexistent/cc", "PATH": str(empty), "TASKDSL_CACHE": str(private_cache)},
+    )
     assert result.returncode == ToolchainError.exit_code == 3, result.stderr
     assert "no C compiler found" in result.stderr and "Traceback" not in result.stderr
 
@@ -94,8 +110,10 @@ def test_a_failed_c_build_is_4(tmp_path, private_cache):
     failing = tmp_path / "failing-cc"
     failing.write_text("#!/bin/sh\necho 'cc: this compiler always fails' >&2\nexit 1\n")
     failing.chmod(0o755)
-    result = run_cli(["compile", str(TABLE3), "-o", str(tmp_path / "out")],
-                     env={"CC": str(failing), "TASKDSL_CACHE": str(private_cache)})
+    result = run_cli(
+        ["compile", str(TABLE3), "-o", str(tmp_path / "out")],
+        env={"CC": str(failing), "TASKDSL_CACHE": str(private_cache)},
+    )
     assert result.returncode == CompileError.exit_code == 4, result.stderr
     assert "C build failed" in result.stderr and "this compiler always fails" in result.stderr
 
@@ -115,8 +133,26 @@ def test_an_unstable_simulation_is_5(tmp_path):
 
 def test_a_simulation_that_cannot_run_here_is_6(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    result = subprocess.run([sys.executable, "-m", "taskdsl", "sim", str(TABLE3), "--duration", "0.1", "--out", str(tmp_path),
-                             "--viewer", "--no-progress"], capture_output=True, text=True, cwd=ROOT, env=env, timeout=TIMEOUT)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "taskdsl",
+            "sim",
+            str(TABLE3),
+            "--duration",
+            "0.1",
+            "--out",
+            str(tmp_path),
+            "--viewer",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=TIMEOUT,
+    )
     assert result.returncode == SimulationError.exit_code == 6, result.stderr
     assert "--viewer needs a display" in result.stderr
 
@@ -124,8 +160,14 @@ def test_a_simulation_that_cannot_run_here_is_6(tmp_path):
 def test_a_file_that_cannot_be_written_is_1():
     # stdout on a full device: the schema cannot be written (an OSError, not a spec error).
     with open("/dev/full", "w") as full:
-        result = subprocess.run([sys.executable, "-m", "taskdsl", "schema"], stdout=full, stderr=subprocess.PIPE,
-                                text=True, cwd=ROOT, timeout=TIMEOUT)
+        result = subprocess.run(
+            [sys.executable, "-m", "taskdsl", "schema"],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+            timeout=TIMEOUT,
+        )
     assert result.returncode == TaskdslError.exit_code == 1, result.stderr
     assert "No space left on device" in result.stderr and "Traceback" not in result.stderr
 
@@ -135,4 +177,6 @@ def test_an_unexpected_exception_is_an_internal_error_70():
     code = "import sys, taskdsl.cli as cli; cli._cmd_schema = lambda args: 1 / 0; sys.exit(cli.main(['schema']))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=TIMEOUT)
     assert result.returncode == InternalError.exit_code == 70
-    assert "ZeroDivisionError" in result.stderr and "internal error" in result.stderr and "please report" in result.stderr
+    assert (
+        "ZeroDivisionError" in result.stderr and "internal error" in result.stderr and "please report" in result.stderr
+    )

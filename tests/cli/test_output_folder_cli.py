@@ -19,7 +19,9 @@ TABLE2 = SPECS / "table2_point_to_point.yaml"
 
 
 def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "taskdsl", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "taskdsl", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
@@ -36,7 +38,10 @@ def refused(result, where: str) -> None:
 def unwritable(folder: Path):
     """``folder`` made immutable (as root, whom permissions do not stop) or read-only."""
     if os.geteuid() == 0:
-        if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode:
+        if (
+            shutil.which("chattr") is None
+            or subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode
+        ):
             pytest.skip("running as root without chattr +i: no folder is unwritable")
         try:
             yield
@@ -74,7 +79,11 @@ def test_compile_to_a_file_or_a_link_is_a_clear_error(kind, tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     (tmp_path / "real").mkdir()
     (tmp_path / "link").symlink_to(tmp_path / "real")
-    target = {"file": tmp_path / "notes.txt", "below a file": tmp_path / "notes.txt" / "ctl", "symlink": tmp_path / "link"}[kind]
+    target = {
+        "file": tmp_path / "notes.txt",
+        "below a file": tmp_path / "notes.txt" / "ctl",
+        "symlink": tmp_path / "link",
+    }[kind]
     refused(run("compile", TABLE2, "-o", target), str(target))
     assert (tmp_path / "notes.txt").read_text() == "mine" and os.listdir(tmp_path / "real") == []
 
@@ -105,7 +114,10 @@ def test_sim_writes_into_a_new_folder_then_into_its_own_output_again(tmp_path):
 
 def test_sim_out_at_a_file_or_a_folder_of_ones_files_is_refused(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
-    refused(run("sim", TABLE2, "--duration", "0.02", "--out", tmp_path / "notes.txt", "--no-progress"), str(tmp_path / "notes.txt"))
+    refused(
+        run("sim", TABLE2, "--duration", "0.02", "--out", tmp_path / "notes.txt", "--no-progress"),
+        str(tmp_path / "notes.txt"),
+    )
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "log.csv").write_text("my own log")
@@ -119,10 +131,16 @@ def test_compare_out_at_a_folder_of_ones_files_or_a_sim_output_is_refused(tmp_pa
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "compare.md").write_text("my own table")
-    refused(run("compare", TABLE2, "--strategies", "cascade", "--duration", "0.02", "--out", mine, "--no-progress"), str(mine))
+    refused(
+        run("compare", TABLE2, "--strategies", "cascade", "--duration", "0.02", "--out", mine, "--no-progress"),
+        str(mine),
+    )
     assert snapshot(mine) == {"compare.md": b"my own table"}
     sim_out = tmp_path / "sim"
     assert run("sim", TABLE2, "--duration", "0.02", "--out", sim_out, "--no-progress").returncode == 0
     before = snapshot(sim_out)
-    refused(run("compare", TABLE2, "--strategies", "cascade", "--duration", "0.02", "--out", sim_out, "--no-progress"), str(sim_out))
+    refused(
+        run("compare", TABLE2, "--strategies", "cascade", "--duration", "0.02", "--out", sim_out, "--no-progress"),
+        str(sim_out),
+    )
     assert snapshot(sim_out) == before

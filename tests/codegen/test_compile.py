@@ -35,21 +35,46 @@ def test_every_shipped_spec_compiles_and_steps(spec, compiled):
 def test_output_folder_has_the_documented_files_all_stamped(table2_dir):
     manifest = json.loads((table2_dir / "manifest.json").read_text())
     prefix = manifest["prefix"]
-    for name in (f"{prefix}.c", f"{prefix}.h", f"{prefix}_problem.c", f"{prefix}_problem.h", "example_main.c", manifest["library"], "README.txt"):
+    for name in (
+        f"{prefix}.c",
+        f"{prefix}.h",
+        f"{prefix}_problem.c",
+        f"{prefix}_problem.h",
+        "example_main.c",
+        manifest["library"],
+        "README.txt",
+    ):
         assert (table2_dir / name).exists(), name
-    for name in (f"{prefix}.c", f"{prefix}.h", f"{prefix}_problem.c", f"{prefix}_problem.h", "example_main.c", "README.txt"):
+    for name in (
+        f"{prefix}.c",
+        f"{prefix}.h",
+        f"{prefix}_problem.c",
+        f"{prefix}_problem.h",
+        "example_main.c",
+        "README.txt",
+    ):
         head = (table2_dir / name).read_text().splitlines()[0]
         assert "DO NOT EDIT" in head and manifest["spec_digest"] in head, name
     assert manifest["n"] == 7 and manifest["rows"] == 14
     assert [level["dim"] for level in manifest["levels"]] == [1, 3, 3, 7]
     names = [p["name"] for p in manifest["parameters"]]
-    for expected in ("controller.regularization", "controller.stiffness", "limits.torque", "contact_force.min", "reach.max", "posture.gain", "keep_orientation.reference"):
+    for expected in (
+        "controller.regularization",
+        "controller.stiffness",
+        "limits.torque",
+        "contact_force.min",
+        "reach.max",
+        "posture.gain",
+        "keep_orientation.reference",
+    ):
         assert expected in names
 
 
 def test_generated_library_needs_only_libc_and_libm(table2_dir):
     manifest = json.loads((table2_dir / "manifest.json").read_text())
-    needed = subprocess.run(["readelf", "-d", str(table2_dir / manifest["library"])], capture_output=True, text=True).stdout
+    needed = subprocess.run(
+        ["readelf", "-d", str(table2_dir / manifest["library"])], capture_output=True, text=True
+    ).stdout
     libraries = sorted(line.split("[")[1].split("]")[0] for line in needed.splitlines() if "(NEEDED)" in line)
     assert set(libraries) <= {"libc.so.6", "libm.so.6"}, libraries
 
@@ -91,7 +116,9 @@ def test_example_main_builds_with_one_cc_command_and_runs(table2_dir):
     manifest = json.loads((table2_dir / "manifest.json").read_text())
     build = subprocess.run(manifest["example_build"], shell=True, cwd=table2_dir, capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
-    run = subprocess.run(["./example"], cwd=table2_dir, capture_output=True, text=True, env={**os.environ, "LD_LIBRARY_PATH": ""})
+    run = subprocess.run(
+        ["./example"], cwd=table2_dir, capture_output=True, text=True, env={**os.environ, "LD_LIBRARY_PATH": ""}
+    )
     assert run.returncode == 0, run.stderr
     assert run.stdout.startswith("status 0 after 1000 steps")
     assert "reach:" in run.stdout and "posture:" in run.stdout

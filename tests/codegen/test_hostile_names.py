@@ -38,8 +38,37 @@ HOSTILE_JOINTS = {
 }
 HOSTILE_FRAME = f'{MARKER}_ee */ #define return system("touch PWNED"); /* // \\'
 
-EVERY_SEQUENCE = ["*/", "/*", "//", '"', "\\", "\n", "\r\n", "\t", "??=", "??/", "??'", "??(", "??)", "??!", "??<", "??>", "??-",
-                  "#", "%n", "\0", "\x7f", "é", "日本", "\U0001f600", "\\\n", "?\\?", "\\0", "\\x41", "1"]
+EVERY_SEQUENCE = [
+    "*/",
+    "/*",
+    "//",
+    '"',
+    "\\",
+    "\n",
+    "\r\n",
+    "\t",
+    "??=",
+    "??/",
+    "??'",
+    "??(",
+    "??)",
+    "??!",
+    "??<",
+    "??>",
+    "??-",
+    "#",
+    "%n",
+    "\0",
+    "\x7f",
+    "é",
+    "日本",
+    "\U0001f600",
+    "\\\n",
+    "?\\?",
+    "\\0",
+    "\\x41",
+    "1",
+]
 
 
 def hostile_urdf(folder: Path, joints: dict[str, str], frame: str) -> Path:
@@ -66,7 +95,7 @@ controller: {{rate: 500 Hz, strategy: {strategy}}}
 tasks:
   - {{name: posture_range, priority: 1, type: joint_position, min: -1, max: 1, gain: 1}}
   - {{name: reach, priority: 2, type: position, frame: {quote(HOSTILE_FRAME)}, target: [0.2, 0.1, 0.5], gain: 1}}
-  - {{name: one_joint, priority: 3, type: joint_position, subspace: [{quote(HOSTILE_JOINTS['pitch'])}], target: 0.1, gain: 1}}
+  - {{name: one_joint, priority: 3, type: joint_position, subspace: [{quote(HOSTILE_JOINTS["pitch"])}], target: 0.1, gain: 1}}
 """
     path = folder / f"hostile_{strategy}.yaml"
     path.write_text(text)
@@ -149,7 +178,12 @@ def test_the_example_main_prints_task_names_through_escaped_literals(hostile_fol
     out = hostile_folder / "out_example"
     pipeline.compile(hostile_spec(hostile_folder, "cascade"), out)
     command = json.loads((out / "manifest.json").read_text())["example_build"]
-    subprocess.run(["cc", "-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-trigraphs", "example_main.c"], cwd=out, check=True, capture_output=True)
+    subprocess.run(
+        ["cc", "-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-trigraphs", "example_main.c"],
+        cwd=out,
+        check=True,
+        capture_output=True,
+    )
     subprocess.run(command, shell=True, cwd=out, check=True, capture_output=True)
     printed = subprocess.run(["./example"], cwd=out, check=True, capture_output=True, text=True).stdout
     assert [line.split(":")[0] for line in printed.splitlines()[1:]] == ["posture_range", "reach", "one_joint"]
@@ -163,7 +197,7 @@ def test_c_string_survives_every_c_special_sequence(tmp_path):
     if cc is None:
         pytest.skip("no C compiler")
     # 0xff separates the texts: no UTF-8 text holds that byte (some hold NUL).
-    lines = [f'    fwrite({c_string(t)}, 1, sizeof({c_string(t)}) - 1, stdout); putchar(255);' for t in texts]
+    lines = [f"    fwrite({c_string(t)}, 1, sizeof({c_string(t)}) - 1, stdout); putchar(255);" for t in texts]
     program = "#include <stdio.h>\nint main(void) {\n" + "\n".join(lines) + "\n    return 0;\n}\n"
     for literal in map(c_string, texts):
         assert literal.isascii() and literal.isprintable(), literal  # no newline or other byte to misread
@@ -171,8 +205,22 @@ def test_c_string_survives_every_c_special_sequence(tmp_path):
     source = tmp_path / "names.c"
     source.write_text(program)
     # -trigraphs: the strictest reading (ISO C before C23 replaces ??/ even inside literals).
-    subprocess.run([cc, "-std=c99", "-trigraphs", "-Wall", "-Wextra", "-Werror", "-pedantic", "-o", str(tmp_path / "names"), str(source)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [
+            cc,
+            "-std=c99",
+            "-trigraphs",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+            "-o",
+            str(tmp_path / "names"),
+            str(source),
+        ],
+        check=True,
+        capture_output=True,
+    )
     printed = subprocess.run([str(tmp_path / "names")], check=True, capture_output=True).stdout
     assert printed.split(b"\xff")[:-1] == [t.encode("utf-8") for t in texts]
 

@@ -70,7 +70,9 @@ THREE_LINK = Spec(
     controller=ControllerSpec(regularization=0.0),
     tasks=(
         TaskSpec(name="reach", type="position", frame="ee", min=(-0.2, -0.2, 0.3), max=(0.2, 0.2, 0.5), gain=3.0),
-        TaskSpec(name="push", type="wrench", frame="ee", subspace=("fz",), min=(1.0,), max=(3.0,), gain=50.0, priority=2),
+        TaskSpec(
+            name="push", type="wrench", frame="ee", subspace=("fz",), min=(1.0,), max=(3.0,), gain=50.0, priority=2
+        ),
         TaskSpec(name="soft", type="joint_torque", target=(0.0,), gain=10.0, priority=3),
     ),
 )
@@ -88,7 +90,7 @@ def _example_build(folder: Path) -> tuple[str, list[str], list[str], list[str]]:
     words = shlex.split(manifest["example_build"])
     assert "example_main.c" in words and "-o" in words, manifest["example_build"]
     out = words.index("-o")
-    del words[out: out + 2]  # "-o example"
+    del words[out : out + 2]  # "-o example"
     generated, daqp, flags = [], [], []
     for word in words[1:]:
         if word.startswith("-O") or word == "example_main.c":
@@ -112,7 +114,9 @@ def _daqp_objects(cc: str, sources: list[str], include: list[str], flags: list[s
     if key not in _DAQP_OBJECTS:
         folder = root / f"daqp_{digest}_{len(_DAQP_OBJECTS)}"
         folder.mkdir(parents=True)
-        result = subprocess.run([cc, *flags, "-c", *include, *sources], cwd=folder, capture_output=True, text=True, timeout=600)
+        result = subprocess.run(
+            [cc, *flags, "-c", *include, *sources], cwd=folder, capture_output=True, text=True, timeout=600
+        )
         assert result.returncode == 0, result.stderr
         _DAQP_OBJECTS[key] = sorted(str(path) for path in folder.glob("*.o"))
     return _DAQP_OBJECTS[key]
@@ -122,13 +126,28 @@ def build_harness(folder: Path, exe: Path, flags: list[str], scratch: Path) -> P
     """The harness built from the sources of the manifest's example_build, with ``flags`` added."""
     manifest = json.loads((folder / "manifest.json").read_text())
     cc, generated, daqp, other = _example_build(folder)
-    include = [flag if not flag.startswith("-I") else "-I" + str(folder / flag[2:]) for flag in other if flag.startswith("-I")]
+    include = [
+        flag if not flag.startswith("-I") else "-I" + str(folder / flag[2:]) for flag in other if flag.startswith("-I")
+    ]
     libraries = [flag for flag in other if not flag.startswith("-I")]
     objects = _daqp_objects(cc, daqp, include, flags, scratch)
     prefix = manifest["prefix"]
     command = [
-        cc, *flags, "-Wall", "-I.", *include, "-o", str(exe), f"-DTD_PREFIX={prefix}", f'-DTD_HEADER="{prefix}.h"',
-        f"-DTD_N={manifest['n']}", f"-DTD_NP={manifest['parameter_count']}", str(HARNESS), *generated, *objects, *libraries,
+        cc,
+        *flags,
+        "-Wall",
+        "-I.",
+        *include,
+        "-o",
+        str(exe),
+        f"-DTD_PREFIX={prefix}",
+        f'-DTD_HEADER="{prefix}.h"',
+        f"-DTD_N={manifest['n']}",
+        f"-DTD_NP={manifest['parameter_count']}",
+        str(HARNESS),
+        *generated,
+        *objects,
+        *libraries,
     ]
     result = subprocess.run(command, cwd=folder, capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr
@@ -148,28 +167,38 @@ def check_report(data: dict, steps: int) -> None:
     assert data["ok"] > 0 and data["nonfinite_input"] > 0, data  # both the solve and the -1 path ran
 
 
-
 @pytest.fixture(scope="module")
 def asan_works(tmp_path_factory):
     """gcc's ASan, LeakSanitizer and UBSan work here (Debian's gcc-12 pulls in libasan8, liblsan0, libubsan1)."""
     folder = tmp_path_factory.mktemp("asan_probe")
     probes = {
-        "address": ("#include <stdlib.h>\nint main(int c, char **v) { char *p = malloc(4); p[3 + c] = 1; free(p); return 0; }\n",
-                    "heap-buffer-overflow"),
-        "leak": ("#include <stdlib.h>\nvoid *kept;\nint main(int c, char **v) { kept = malloc(64); kept = 0; return 0; }\n",
-                 "detected memory leaks"),
-        "undefined": ("#include <limits.h>\nint main(int c, char **v) { volatile int x = INT_MAX; x = x + c; return x < 0; }\n",
-                      "signed integer overflow"),
+        "address": (
+            "#include <stdlib.h>\nint main(int c, char **v) { char *p = malloc(4); p[3 + c] = 1; free(p); return 0; }\n",
+            "heap-buffer-overflow",
+        ),
+        "leak": (
+            "#include <stdlib.h>\nvoid *kept;\nint main(int c, char **v) { kept = malloc(64); kept = 0; return 0; }\n",
+            "detected memory leaks",
+        ),
+        "undefined": (
+            "#include <limits.h>\nint main(int c, char **v) { volatile int x = INT_MAX; x = x + c; return x < 0; }\n",
+            "signed integer overflow",
+        ),
     }
     for kind, (code, expected) in probes.items():
         source, exe = folder / f"{kind}.c", folder / kind
         source.write_text(code)
         sanitizer = "address" if kind == "leak" else kind
-        build = subprocess.run(["cc", "-g", f"-fsanitize={sanitizer}", "-fno-sanitize-recover=all", "-o", str(exe), str(source)],
-                               capture_output=True, text=True)
+        build = subprocess.run(
+            ["cc", "-g", f"-fsanitize={sanitizer}", "-fno-sanitize-recover=all", "-o", str(exe), str(source)],
+            capture_output=True,
+            text=True,
+        )
         assert build.returncode == 0, f"cannot build with -fsanitize={kind}: {build.stderr}"
         run = subprocess.run([str(exe)], capture_output=True, text=True)
-        assert run.returncode != 0 and expected in run.stderr, f"-fsanitize={kind} did not report {expected!r}: {run.stderr}"
+        assert run.returncode != 0 and expected in run.stderr, (
+            f"-fsanitize={kind} did not report {expected!r}: {run.stderr}"
+        )
 
 
 @pytest.fixture(scope="module")
@@ -181,8 +210,11 @@ def scratch(tmp_path_factory):
 def test_sanitizers_find_nothing(name, compiled, tmp_path, asan_works, scratch):
     controller, _ = compiled(CASES[name])
     exe = build_harness(controller.folder, tmp_path / "random_steps_asan", SANITIZE, scratch)
-    env = {**os.environ, "ASAN_OPTIONS": "detect_leaks=1:halt_on_error=1:exitcode=99",
-           "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1:exitcode=99"}
+    env = {
+        **os.environ,
+        "ASAN_OPTIONS": "detect_leaks=1:halt_on_error=1:exitcode=99",
+        "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1:exitcode=99",
+    }
     result = subprocess.run([str(exe), str(STEPS), "1"], capture_output=True, text=True, env=env, timeout=300)
     assert result.returncode == 0, result.stderr[-5000:]
     assert "runtime error" not in result.stderr and "ERROR: " not in result.stderr, result.stderr[-5000:]
@@ -196,9 +228,20 @@ def test_valgrind_finds_nothing(name, compiled, tmp_path, scratch):
     exe = build_harness(controller.folder, tmp_path / "random_steps", VALGRIND_FLAGS, scratch)
     steps = VALGRIND_STEPS.get(name, DEFAULT_VALGRIND_STEPS)
     result = subprocess.run(
-        ["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect,possible",
-         "--track-origins=yes", "-q", str(exe), str(steps), "2"],
-        capture_output=True, text=True, timeout=600,
+        [
+            "valgrind",
+            "--error-exitcode=99",
+            "--leak-check=full",
+            "--errors-for-leak-kinds=definite,indirect,possible",
+            "--track-origins=yes",
+            "-q",
+            str(exe),
+            str(steps),
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert result.returncode == 0, result.stderr[-5000:]
     assert "ERROR SUMMARY" not in result.stderr or "ERROR SUMMARY: 0 errors" in result.stderr, result.stderr[-5000:]

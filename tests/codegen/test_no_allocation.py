@@ -26,10 +26,25 @@ def _counting_harness(folder: Path, exe: Path) -> Path:
     manifest = json.loads((folder / "manifest.json").read_text())
     prefix = manifest["prefix"]
     command = [
-        compiler(), *CFLAGS, f"-DTD_PREFIX={prefix}", f'-DTD_HEADER="{prefix}.h"', f"-DTD_N={manifest['n']}",
-        f"-DTD_NP={manifest['parameter_count']}", "-DTD_COUNT_ALLOC", "-I", str(folder), "-I", str(folder / "daqp" / "include"),
-        str(HARNESS), str(folder / f"{prefix}.c"), str(folder / f"{prefix}_problem.c"), str(daqp_library()),
-        "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free", "-lm", "-o", str(exe),
+        compiler(),
+        *CFLAGS,
+        f"-DTD_PREFIX={prefix}",
+        f'-DTD_HEADER="{prefix}.h"',
+        f"-DTD_N={manifest['n']}",
+        f"-DTD_NP={manifest['parameter_count']}",
+        "-DTD_COUNT_ALLOC",
+        "-I",
+        str(folder),
+        "-I",
+        str(folder / "daqp" / "include"),
+        str(HARNESS),
+        str(folder / f"{prefix}.c"),
+        str(folder / f"{prefix}_problem.c"),
+        str(daqp_library()),
+        "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc,--wrap=free",
+        "-lm",
+        "-o",
+        str(exe),
     ]
     result = subprocess.run(command, capture_output=True, text=True, check=False)
     assert result.returncode == 0, result.stderr
@@ -60,7 +75,9 @@ def test_step_allocates_nothing_over_10000_steps(compiled, tmp_path):
     count = 500
     _write_states(controller, states, count)
 
-    result = subprocess.run([str(exe), str(states), "100", str(STEPS // count)], capture_output=True, text=True, check=False)
+    result = subprocess.run(
+        [str(exe), str(states), "100", str(STEPS // count)], capture_output=True, text=True, check=False
+    )
 
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout.strip().splitlines()[-1])

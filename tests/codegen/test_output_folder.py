@@ -34,8 +34,14 @@ Q0 = np.array([0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0])
 
 
 def cli(*args, cwd=None, env=None):
-    return subprocess.run([sys.executable, "-m", "taskdsl", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, env=env, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "taskdsl", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=600,
+    )
 
 
 def manifest(folder: Path) -> dict:
@@ -62,7 +68,10 @@ def undeletable(folder: Path, root: Path):
     """
     relative = folder.relative_to(root).parts[1:]
     if os.geteuid() == 0:
-        if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode:
+        if (
+            shutil.which("chattr") is None
+            or subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode
+        ):
             pytest.skip("running as root without chattr +i: no way to make a file undeletable")
     else:
         folder.chmod(0o555)
@@ -107,7 +116,9 @@ def test_a_previous_output_is_replaced_but_not_if_the_user_added_a_file(tmp_path
     (out / "notes.txt").write_text("mine")
     with pytest.raises(SpecError, match=r"holds files taskdsl did not write \(notes.txt\)"):
         pipeline.compile(TABLE2, out)
-    assert (out / "notes.txt").read_text() == "mine" and manifest(out)["spec_digest"] == controller.manifest["spec_digest"]
+    assert (out / "notes.txt").read_text() == "mine" and manifest(out)["spec_digest"] == controller.manifest[
+        "spec_digest"
+    ]
 
 
 def test_a_folder_with_a_damaged_manifest_is_not_replaced(tmp_path):
@@ -165,7 +176,10 @@ def test_same_process_recompiles_of_an_edited_spec_step_the_new_target(tmp_path)
         reach = controller.step(Q0, Q0).tasks["reach"]
         np.testing.assert_allclose(reach.lower, target)
         np.testing.assert_allclose(reach.upper, target)
-        assert controller.manifest["library"] == f"libtd_table2_point_to_point-{controller.manifest['spec_digest'][:16]}.so"
+        assert (
+            controller.manifest["library"]
+            == f"libtd_table2_point_to_point-{controller.manifest['spec_digest'][:16]}.so"
+        )
         controllers.append(controller)  # kept alive: each keeps its own library loaded
     assert len({c.manifest["library"] for c in controllers}) == 3
 
@@ -186,8 +200,15 @@ def test_concurrent_compiles_into_one_folder_all_succeed(tmp_path):
     out = tmp_path / "ctl"
     specs = [edited_spec(tmp_path, t) for t in ("[0.8, 0.0, 0.3]", "[0.5, 0.2, 0.6]", "[0.6, -0.1, 0.5]")]
     for _round in range(2):
-        runs = [subprocess.Popen([sys.executable, "-m", "taskdsl", "compile", str(s), "-o", str(out), "--force"],
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for s in specs]
+        runs = [
+            subprocess.Popen(
+                [sys.executable, "-m", "taskdsl", "compile", str(s), "-o", str(out), "--force"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            for s in specs
+        ]
         results = [(run.wait(timeout=600), *run.communicate()) for run in runs]
         for code, _stdout, stderr in results:
             assert code == 0 and "Traceback" not in stderr, stderr
@@ -283,8 +304,11 @@ def test_an_old_scratch_folder_is_removed_even_if_its_pid_is_in_use(tmp_path):
 
 def test_a_compile_killed_midway_leaves_a_scratch_folder_the_next_run_removes(tmp_path):
     out = tmp_path / "ctl"
-    run = subprocess.Popen([sys.executable, "-m", "taskdsl", "compile", str(TABLE2), "-o", str(out)],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    run = subprocess.Popen(
+        [sys.executable, "-m", "taskdsl", "compile", str(TABLE2), "-o", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         for _ in range(600):  # at most 60 s
             if any(p.name.startswith(".ctl.taskdsl-tmp.") for p in tmp_path.iterdir()) or run.poll() is not None:

@@ -52,7 +52,11 @@ KNOWN_BUGS: dict[str, str] = {}  # corpus files that fail today (none): strict x
 def corpus_params() -> list:
     """One pytest parameter per corpus file; the known bugs are strict xfails."""
     return [
-        pytest.param(path, id=path.stem, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_BUGS[path.stem])] if path.stem in KNOWN_BUGS else [])
+        pytest.param(
+            path,
+            id=path.stem,
+            marks=[pytest.mark.xfail(strict=True, reason=KNOWN_BUGS[path.stem])] if path.stem in KNOWN_BUGS else [],
+        )
         for path in FILES
     ]
 
@@ -171,7 +175,9 @@ def test_command_line_exit_status_per_class(cls, path, tmp_path):
     out = tmp_path / "out"
     result = subprocess.run(
         [sys.executable, "-m", "taskdsl", "compile", str(path), "-o", str(out)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert result.returncode == 2, result.stderr
     assert_located(path, result.stderr, header(path)[1])
@@ -206,7 +212,9 @@ def test_overlong_spec_name_is_a_located_error(tmp_path):
     out = tmp_path / "out"
     result = subprocess.run(
         [sys.executable, "-m", "taskdsl", "compile", str(path), "-o", str(out)],
-        capture_output=True, text=True, timeout=300,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert "Traceback" not in result.stderr
     assert result.returncode == 2

@@ -48,8 +48,17 @@ def linear_spec(name: str, rows: Sequence[Row], strategy: str, regularization: f
         if row.lower is not None and row.lower == row.upper:
             bounds = f"target: {float(row.lower)!r}"
         else:
-            bounds = ", ".join(b for b in (f"min: {float(row.lower)!r}" if row.lower is not None else "", f"max: {float(row.upper)!r}" if row.upper is not None else "") if b)
-        lines.append(f'  - {{name: t{k}, type: expression, expr: "{row.expression()}", priority: {row.priority}, {bounds}, gain: 1}}')
+            bounds = ", ".join(
+                b
+                for b in (
+                    f"min: {float(row.lower)!r}" if row.lower is not None else "",
+                    f"max: {float(row.upper)!r}" if row.upper is not None else "",
+                )
+                if b
+            )
+        lines.append(
+            f'  - {{name: t{k}, type: expression, expr: "{row.expression()}", priority: {row.priority}, {bounds}, gain: 1}}'
+        )
     return loads_spec("\n".join(lines) + "\n" + extra, f"<{name}>")
 
 

@@ -33,7 +33,11 @@ def strict(order: list[str], names: tuple[str, ...]) -> np.ndarray:
 
 
 def with_strategy(spec, strategy: str, priorities: dict[str, int] | None = None, name: str | None = None):
-    tasks = spec.tasks if priorities is None else tuple(dataclasses.replace(t, priority=priorities[t.name]) for t in spec.tasks)
+    tasks = (
+        spec.tasks
+        if priorities is None
+        else tuple(dataclasses.replace(t, priority=priorities[t.name]) for t in spec.tasks)
+    )
     controller = dataclasses.replace(spec.controller, strategy=strategy, ghc=None)
     return dataclasses.replace(spec, tasks=tasks, controller=controller, name=name or spec.name)
 
@@ -42,9 +46,14 @@ def test_schedule_of_the_shipped_spec_is_the_papers_sequence():
     spec = pipeline.load(SWITCH)
     schedule = schedule_of(spec)
     names = task_order(spec)
-    orders = [["elbow", "reach", "posture"], ["reach", "elbow", "posture"], ["reach", "posture", "elbow"], ["posture", "reach", "elbow"]]
+    orders = [
+        ["elbow", "reach", "posture"],
+        ["reach", "elbow", "posture"],
+        ["reach", "posture", "elbow"],
+        ["posture", "reach", "elbow"],
+    ]
     assert len(schedule.alphas) == 4
-    for alpha, order in zip(schedule.alphas, orders):
+    for alpha, order in zip(schedule.alphas, orders, strict=False):
         np.testing.assert_array_equal(alpha, strict(order, names))
     np.testing.assert_array_equal(schedule.start, [0.0, 4.0, 9.0, 14.0])
     # Eq. (20): half way through a transition every changing alpha is 1/2; before and after, the stages.
@@ -63,7 +72,9 @@ def test_generalized_projector_limits():
     assert origin == [0, 1]
     P, _ = generalized_projector(A, np.zeros(5), 1e-9)
     np.testing.assert_array_equal(P, np.eye(7))
-    P, _ = generalized_projector(np.vstack([A[:1], 2 * A[:1]]), np.array([0.5, 0.5]), 1e-9)  # the dependent row is skipped
+    P, _ = generalized_projector(
+        np.vstack([A[:1], 2 * A[:1]]), np.array([0.5, 0.5]), 1e-9
+    )  # the dependent row is skipped
     np.testing.assert_allclose(P @ A[0], 0.5 * A[0], atol=1e-12)
 
 
@@ -84,7 +95,9 @@ def test_compiled_ghc_matches_the_python_solve(compiled):
             np.fill_diagonal(alpha, 0.0)
             controller.set_parameter("ghc.alpha", np.hstack([alpha] * 4))
         elif k % 3 == 2:  # a random strict order in every stage
-            controller.set_parameter("ghc.alpha", np.hstack([strict(list(rng.permutation(names)), names) for _ in range(4)]))
+            controller.set_parameter(
+                "ghc.alpha", np.hstack([strict(list(rng.permutation(names)), names) for _ in range(4)])
+            )
         controller.set_parameter("ghc.time", t)
         params = controller.params.copy()
         controller.qdot_prev = qdot_prev.copy()
@@ -136,7 +149,9 @@ COMPATIBLE = {"reach": (-0.418, -0.348, 0.582), "elbow": (-0.104, -0.057, 0.693)
 def steady_state(compiled, order, targets: str) -> dict[str, dict[str, float]]:
     base = pipeline.load(SWITCH)
     if targets == "compatible":
-        base = dataclasses.replace(base, tasks=tuple(dataclasses.replace(t, target=COMPATIBLE.get(t.name, t.target)) for t in base.tasks))
+        base = dataclasses.replace(
+            base, tasks=tuple(dataclasses.replace(t, target=COMPATIBLE.get(t.name, t.target)) for t in base.tasks)
+        )
     q0 = np.array(base.scene.initial)
     priorities = {name: k + 1 for k, name in enumerate(order)}
     tag = "_".join(name[0] for name in order) + "_" + targets
@@ -205,10 +220,19 @@ def test_scheduled_switch_is_continuous(compiled):
 def test_absent_task_is_no_task(compiled, tmp_path):
     """alpha_ii = 1 (and alpha_ji = 0) removes task i: the command is the one without it."""
     base = pipeline.load(SWITCH)
-    absent = dataclasses.replace(base, name="ghc_absent", controller=dataclasses.replace(
-        base.controller, ghc=dataclasses.replace(base.controller.ghc, absent=("elbow",), schedule=())))
-    without = dataclasses.replace(base, name="ghc_without", tasks=tuple(t for t in base.tasks if t.name != "elbow"),
-                                  controller=dataclasses.replace(base.controller, ghc=None))
+    absent = dataclasses.replace(
+        base,
+        name="ghc_absent",
+        controller=dataclasses.replace(
+            base.controller, ghc=dataclasses.replace(base.controller.ghc, absent=("elbow",), schedule=())
+        ),
+    )
+    without = dataclasses.replace(
+        base,
+        name="ghc_without",
+        tasks=tuple(t for t in base.tasks if t.name != "elbow"),
+        controller=dataclasses.replace(base.controller, ghc=None),
+    )
     with_absent, _ = compiled(absent)
     reduced, _ = compiled(without)
     rng = np.random.default_rng(11)
@@ -243,7 +267,9 @@ def test_ghc_settings_name_the_tasks():
     from taskdsl.spec.load import loads_spec
 
     text = SWITCH.read_text().replace('priorities: "reach > elbow > posture"', 'priorities: "reach > elbo > posture"')
-    with pytest.raises(SpecError, match=r"ghc_priority_switch.yaml:\d+:\d+: ghc: unknown task 'elbo'; did you mean 'elbow'"):
+    with pytest.raises(
+        SpecError, match=r"ghc_priority_switch.yaml:\d+:\d+: ghc: unknown task 'elbo'; did you mean 'elbow'"
+    ):
         loads_spec(text, str(SWITCH))
 
 
@@ -251,8 +277,19 @@ def test_ghc_settings_round_trip():
     from taskdsl.spec import dump_spec, loads_spec
 
     spec = pipeline.load(SWITCH)
-    soft = dataclasses.replace(spec.controller.ghc, priorities=spec.controller.ghc.schedule[0].priorities[:0] + (
-        dataclasses.replace(spec.controller.ghc.schedule[0].priorities[0], kind="soft", tasks=("reach", "posture"), alpha=0.25),),
-        absent=("elbow",), schedule=tuple(dataclasses.replace(s, insert=("elbow",)) if k == 0 else s for k, s in enumerate(spec.controller.ghc.schedule)))
+    soft = dataclasses.replace(
+        spec.controller.ghc,
+        priorities=spec.controller.ghc.schedule[0].priorities[:0]
+        + (
+            dataclasses.replace(
+                spec.controller.ghc.schedule[0].priorities[0], kind="soft", tasks=("reach", "posture"), alpha=0.25
+            ),
+        ),
+        absent=("elbow",),
+        schedule=tuple(
+            dataclasses.replace(s, insert=("elbow",)) if k == 0 else s
+            for k, s in enumerate(spec.controller.ghc.schedule)
+        ),
+    )
     spec = dataclasses.replace(spec, controller=dataclasses.replace(spec.controller, ghc=soft))
     assert loads_spec(dump_spec(spec)) == spec

@@ -75,7 +75,12 @@ def test_fig3_m_and_p_are_at_the_same_distance_from_the_set():
     d = np.array([0.0, 0.0, 5.0])
     z = ca.SX.sym("z", 2)
     point = ca.SX.sym("p", 2)
-    solver = ca.qpsol("projection", "qpoases", {"x": z, "p": point, "f": ca.sumsqr(z - point), "g": ca.mtimes(ca.DM(c), z)}, {"printLevel": "none"})
+    solver = ca.qpsol(
+        "projection",
+        "qpoases",
+        {"x": z, "p": point, "f": ca.sumsqr(z - point), "g": ca.mtimes(ca.DM(c), z)},
+        {"printLevel": "none"},
+    )
 
     def distance(p):
         sol = solver(p=p, ubg=d, lbg=-np.inf)
@@ -120,7 +125,7 @@ def assert_lexicographically_optimal(achieved, optimal, regularization: float, w
     Once a level exceeds its optimum measurably, the levels below are compared to a
     different admissible set, so the comparison stops there (that is the lexicographic order).
     """
-    for k, (mine, best) in enumerate(zip(achieved, optimal)):
+    for k, (mine, best) in enumerate(zip(achieved, optimal, strict=False)):
         tolerance = 1e-6 + 1e-4 * best + regularization
         message = f"{what}: level {k + 1} cost {mine!r}, lexicographic optimum {best!r} (costs {achieved} vs {optimal})"
         assert mine >= best - tolerance, message

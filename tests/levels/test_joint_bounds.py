@@ -13,12 +13,16 @@ T = 0.002
 
 @pytest.fixture(scope="module")
 def bounds():
-    q, q_v, qdot_prev, stiffness, lo, hi, v, a, tau = (ca.SX.sym(name) for name in ("q", "qv", "qd", "k", "lo", "hi", "v", "a", "tau"))
+    q, q_v, qdot_prev, stiffness, lo, hi, v, a, tau = (
+        ca.SX.sym(name) for name in ("q", "qv", "qd", "k", "lo", "hi", "v", "a", "tau")
+    )
     lower, upper = joint_velocity_bounds(q, q_v, qdot_prev, T, stiffness, lo, hi, v, a, tau)
     return ca.Function("bounds", [q, q_v, qdot_prev, stiffness, lo, hi, v, a, tau], [lower, upper])
 
 
-@pytest.mark.parametrize("v_max,a_max,start", [(0.35, 17.45, 1.5), (3.0, np.radians(600.0), 1.234567), (3.0, np.radians(600.0), 1.9)])
+@pytest.mark.parametrize(
+    "v_max,a_max,start", [(0.35, 17.45, 1.5), (3.0, np.radians(600.0), 1.234567), (3.0, np.radians(600.0), 1.9)]
+)
 @pytest.mark.parametrize("push", ["up", "down"])
 def test_pushing_into_a_limit_respects_position_velocity_and_acceleration(bounds, push, v_max, a_max, start):
     """Always command the extreme bound: q_v must stop at the limit without exceeding the

@@ -94,11 +94,23 @@ def rollout(controller, waypoints, lam: float, blend: float | None = None, settl
         c.set_parameter("reach.max", target[:, None])
         result = c.step(q, q)
         assert result.status == 0, result.level_status
-        activation(ctypes.c_void_p(c._workspace), h_lo.ctypes.data_as(_DOUBLE_P), h_up.ctypes.data_as(_DOUBLE_P),
-                   hj_lo.ctypes.data_as(_DOUBLE_P), hj_up.ctypes.data_as(_DOUBLE_P))
+        activation(
+            ctypes.c_void_p(c._workspace),
+            h_lo.ctypes.data_as(_DOUBLE_P),
+            h_up.ctypes.data_as(_DOUBLE_P),
+            hj_lo.ctypes.data_as(_DOUBLE_P),
+            hj_up.ctypes.data_as(_DOUBLE_P),
+        )
         tasks = result.tasks
-        for key, value in (("t", t), ("qdot", result.qdot_v), ("y5", tasks["y5_upper"].value[0]), ("ee", tasks["reach"].value.copy()),
-                           ("target", target), ("h_upper", h_up[rows["y5_upper"]]), ("h_lower", h_lo[rows["y5_lower"]])):
+        for key, value in (
+            ("t", t),
+            ("qdot", result.qdot_v),
+            ("y5", tasks["y5_upper"].value[0]),
+            ("ee", tasks["reach"].value.copy()),
+            ("target", target),
+            ("h_upper", h_up[rows["y5_upper"]]),
+            ("h_lower", h_lo[rows["y5_lower"]]),
+        ):
             log[key].append(value)
         q = q + c.period * result.qdot_v
     return Rollout(**{key: np.array(value) for key, value in log.items()})
@@ -164,7 +176,9 @@ def _random_state(controller, rng):
     for task in controller.manifest["tasks"]:
         if task["name"] + ".activation_buffer" in controller.parameter_names:
             value = now[task["name"]].value
-            lower, upper = np.sort([value - rng.uniform(-0.1, 0.2, value.size), value + rng.uniform(-0.1, 0.2, value.size)], axis=0)
+            lower, upper = np.sort(
+                [value - rng.uniform(-0.1, 0.2, value.size), value + rng.uniform(-0.1, 0.2, value.size)], axis=0
+            )
             controller.set_parameter(task["name"] + ".min", lower[:, None])
             controller.set_parameter(task["name"] + ".max", upper[:, None])
     return q, q_v, qdot_prev, controller.params.copy()
@@ -272,8 +286,18 @@ def test_settings_load_dump_and_become_parameters(build, tmp_path):
         ("lambda: 0.8", "lambda: 1.5", "5:30", "reverse_priority lambda must be in [0, 1]"),
         ("threshold: 0.1", "threshold: 0", "5:62", "reverse_priority threshold (epsilon) must be > 0"),
         ("blend: false", "blend: 2", "5:122", "reverse_priority blend must be true or false"),
-        ("lambda: 0.8", "lamda: 0.8", "5:22", "unknown key 'lamda' in controller reverse_priority; did you mean 'lambda'?"),
-        ("joint_buffer: 5 deg/s", "joint_buffer: 5 cm", "5:106", "reverse_priority joint_buffer: unit 'cm' measures length"),
+        (
+            "lambda: 0.8",
+            "lamda: 0.8",
+            "5:22",
+            "unknown key 'lamda' in controller reverse_priority; did you mean 'lambda'?",
+        ),
+        (
+            "joint_buffer: 5 deg/s",
+            "joint_buffer: 5 cm",
+            "5:106",
+            "reverse_priority joint_buffer: unit 'cm' measures length",
+        ),
     ],
 )
 def test_bad_settings_are_located_errors(old, new, where, message):

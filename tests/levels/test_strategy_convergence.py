@@ -55,9 +55,23 @@ class Arm:
 
 
 ARMS = {
-    "lwr4": Arm("lwr4", "tool", "[x, y, z]", (0.3, 0.5, 0.1, -1.2, 0.2, 0.6, 0.0), (-0.1, 0.9, 0.4, -0.8, -0.2, 0.9, 0.3)),
-    "planar6r": Arm(f"{{urdf: {SPECS / 'robots' / 'planar6r.urdf'}}}", "tool", "[x, y]", (0.0, 0.2, 0.3, -0.4, 0.2, -0.5), (0.3, -0.2, 0.6, -0.1, 0.5, -0.2)),
-    "three_link": Arm(f"{{urdf: {ROOT / 'tests' / 'model' / 'fixtures' / 'three_link.urdf'}}}", "ee", "[x, y, z]", (0.1, 0.3, -0.2, 0.0), (0.6, 0.3, 0.0, 0.0)),
+    "lwr4": Arm(
+        "lwr4", "tool", "[x, y, z]", (0.3, 0.5, 0.1, -1.2, 0.2, 0.6, 0.0), (-0.1, 0.9, 0.4, -0.8, -0.2, 0.9, 0.3)
+    ),
+    "planar6r": Arm(
+        f"{{urdf: {SPECS / 'robots' / 'planar6r.urdf'}}}",
+        "tool",
+        "[x, y]",
+        (0.0, 0.2, 0.3, -0.4, 0.2, -0.5),
+        (0.3, -0.2, 0.6, -0.1, 0.5, -0.2),
+    ),
+    "three_link": Arm(
+        f"{{urdf: {ROOT / 'tests' / 'model' / 'fixtures' / 'three_link.urdf'}}}",
+        "ee",
+        "[x, y, z]",
+        (0.1, 0.3, -0.2, 0.0),
+        (0.6, 0.3, 0.0, 0.0),
+    ),
 }
 LIMITS = {
     "accel_600": "{acceleration: 600 deg/s^2}",  # a T = 0.021 rad/s at 500 Hz
@@ -74,7 +88,7 @@ robot: {arm.robot}
 controller: {{rate: 500 Hz, stiffness: 200 Nm/rad, regularization: 0.01, strategy: {strategy}}}
 limits: {LIMITS[limits]}
 tasks:
-  - {{name: reach, priority: 1, type: position, frame: {arm.frame}, subspace: {arm.subspace}, target: [0, 0{', 0' if arm.subspace.count(',') == 2 else ''}], gain: 3}}
+  - {{name: reach, priority: 1, type: position, frame: {arm.frame}, subspace: {arm.subspace}, target: [0, 0{", 0" if arm.subspace.count(",") == 2 else ""}], gain: 3}}
   - {{name: posture, priority: 2, type: joint_position, target: 0, gain: 0.3}}
 """
     return loads_spec(text, f"<{arm_name}-{limits}>")
@@ -92,7 +106,12 @@ def closed_loop(controller, q0: np.ndarray, steps: int = STEPS) -> Run:
     """The lagged closed loop described in the module docstring."""
     limit = lambda name: controller.parameter(name).ravel()  # noqa: E731
     lower, upper = limit("limits.position_lower"), limit("limits.position_upper")
-    velocity, acceleration, torque, stiffness = limit("limits.velocity"), limit("limits.acceleration"), limit("limits.torque"), limit("controller.stiffness")
+    velocity, acceleration, torque, stiffness = (
+        limit("limits.velocity"),
+        limit("limits.acceleration"),
+        limit("limits.torque"),
+        limit("controller.stiffness"),
+    )
     period = controller.period
     controller.reset(q0)
     q, q_v, previous = q0.copy(), q0.copy(), np.zeros_like(q0)
@@ -109,7 +128,11 @@ def closed_loop(controller, q0: np.ndarray, steps: int = STEPS) -> Run:
         errors.append(float(np.linalg.norm(reach.value - reach.lower)))
         command = result.qdot_v.copy()
         box_lower, box_upper = result.joint_velocity_lower, result.joint_velocity_upper
-        note("box", np.maximum(box_lower - command, command - box_upper), np.maximum(np.abs(box_lower), np.abs(box_upper)))
+        note(
+            "box",
+            np.maximum(box_lower - command, command - box_upper),
+            np.maximum(np.abs(box_lower), np.abs(box_upper)),
+        )
         note("velocity", np.abs(command) - velocity, velocity)
         note("acceleration", np.abs(command - previous) - acceleration * period, acceleration * period)
         q_v = q_v + period * command
@@ -161,7 +184,10 @@ limits: {acceleration: 600 deg/s^2}
 tasks:
   - {name: reach, priority: 1, type: position, frame: tool, target: [0.4, 0.3, 0.6], gain: 3}
 """
-    with pytest.raises(SpecError, match=r"wide_buffer\.yaml:7:\d+: reverse_priority joint_buffer 0\.1 rad/s is not below the acceleration step a_max T = 0\.02094 rad/s of joint 0"):
+    with pytest.raises(
+        SpecError,
+        match=r"wide_buffer\.yaml:7:\d+: reverse_priority joint_buffer 0\.1 rad/s is not below the acceleration step a_max T = 0\.02094 rad/s of joint 0",
+    ):
         pipeline.validate(loads_spec(text, "wide_buffer.yaml"))
     accepted = loads_spec(text.replace("0.1 rad/s", "0.01 rad/s"), "narrow_buffer.yaml")
     pipeline.validate(accepted)
@@ -173,7 +199,9 @@ def test_default_joint_buffer_follows_the_acceleration_step():
 
     step = np.radians([600.0, 1e5]) / 500.0
     np.testing.assert_allclose(joint_buffers(ReversePrioritySpec(), step * 500.0, 1 / 500.0), [0.5 * step[0], 0.1])
-    np.testing.assert_allclose(joint_buffers(ReversePrioritySpec(joint_buffer=0.01), step * 500.0, 1 / 500.0), [0.01, 0.01])
+    np.testing.assert_allclose(
+        joint_buffers(ReversePrioritySpec(joint_buffer=0.01), step * 500.0, 1 / 500.0), [0.01, 0.01]
+    )
 
 
 RANGE_SPEC = """taskdsl: 1
@@ -246,7 +274,9 @@ def test_table2_commands_stay_in_the_joint_safety_box(strategy, tmp_path):
     from taskdsl.sim.summary import joint_acceleration
 
     base = pipeline.load(SPECS / "table2_point_to_point.yaml")
-    spec = dataclasses.replace(base, name=f"table2_{strategy}", controller=dataclasses.replace(base.controller, strategy=strategy))
+    spec = dataclasses.replace(
+        base, name=f"table2_{strategy}", controller=dataclasses.replace(base.controller, strategy=strategy)
+    )
     controller = pipeline.compile(spec, tmp_path / "controller")
     result = simulate(spec, controller, load_robot(spec.robot, spec.base_dir), out_dir=tmp_path, progress=False)
     assert result.completed, result.log.meta["error"]

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from taskdsl.errors import ToolchainError
 from taskdsl import resources
+from taskdsl.errors import ToolchainError
 from taskdsl.model import bridge
 
 

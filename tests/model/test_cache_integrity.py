@@ -29,7 +29,6 @@ import pytest
 from taskdsl import resources
 from taskdsl.errors import ToolchainError
 from taskdsl.model import Robot, bridge
-
 from tests.model.private_cache import private_cache  # noqa: F401  (fixture)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,8 +53,12 @@ def pinocchio_agrees(robot: Robot, functions: dict) -> None:
         p, rot, jac = (np.array(v) for v in functions[f"frame_{i}"](q))
         np.testing.assert_allclose(p.ravel(), data.oMf[i].translation, atol=1e-12)
         np.testing.assert_allclose(rot, data.oMf[i].rotation, atol=1e-12)
-        np.testing.assert_allclose(jac, pin.computeFrameJacobian(model, data, q, i, pin.LOCAL_WORLD_ALIGNED), atol=1e-12)
-    np.testing.assert_allclose(np.array(functions["gravity"].call([q])[0]).ravel(), pin.computeGeneralizedGravity(model, data, q), atol=1e-10)
+        np.testing.assert_allclose(
+            jac, pin.computeFrameJacobian(model, data, q, i, pin.LOCAL_WORLD_ALIGNED), atol=1e-12
+        )
+    np.testing.assert_allclose(
+        np.array(functions["gravity"].call([q])[0]).ravel(), pin.computeGeneralizedGravity(model, data, q), atol=1e-10
+    )
 
 
 def functions_entry(cache: Path) -> Path:
@@ -102,12 +105,19 @@ def remove_manifest(entry: Path, _seed: int) -> None:
 
 
 DAMAGE = [(flip_bits, seed) for seed in range(8)] + [
-    (truncate, 0), (swap, 0), (empty, 0), (remove, 0), (flip_manifest, 0), (remove_manifest, 0),
+    (truncate, 0),
+    (swap, 0),
+    (empty, 0),
+    (remove, 0),
+    (flip_manifest, 0),
+    (remove_manifest, 0),
 ]
 
 
 @pytest.mark.parametrize("damage,seed", DAMAGE, ids=lambda v: v.__name__ if callable(v) else str(v))
-def test_damaged_function_files_are_rebuilt_never_used(private_cache: Path, three_link: Robot, damage, seed: int) -> None:
+def test_damaged_function_files_are_rebuilt_never_used(
+    private_cache: Path, three_link: Robot, damage, seed: int
+) -> None:
     reference = outputs(three_link)
     pinocchio_agrees(three_link, bridge.robot_functions(three_link.model, three_link.digest))
     entry = functions_entry(private_cache)
@@ -115,7 +125,7 @@ def test_damaged_function_files_are_rebuilt_never_used(private_cache: Path, thre
     assert resources.damage(entry) is not None
     after = outputs(three_link)  # rebuilt: the very same values, bit for bit
     assert len(after) == len(reference)
-    for a, b in zip(after, reference):
+    for a, b in zip(after, reference, strict=False):
         np.testing.assert_array_equal(a, b)
     assert resources.damage(entry) is None
 
@@ -129,7 +139,7 @@ def test_an_entry_copied_over_another_robots_is_rebuilt(private_cache: Path, thr
     shutil.copytree(other, mine)  # digests consistent in themselves, but for another entry
     assert "names another entry" in resources.damage(mine)
     after = outputs(three_link)
-    for a, b in zip(after, reference):
+    for a, b in zip(after, reference, strict=False):
         np.testing.assert_array_equal(a, b)
 
 
@@ -242,7 +252,10 @@ def immutable() -> Iterator:
     done: list[Path] = []
 
     def make(folder: Path) -> None:
-        if shutil.which("chattr") is None or subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode:
+        if (
+            shutil.which("chattr") is None
+            or subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode
+        ):
             pytest.skip("chattr +i is not available here (a file in place of the folder is tested instead)")
         done.append(folder)
 
@@ -256,13 +269,15 @@ def test_read_only_cache_uses_intact_entries_and_says_why_it_cannot_add_one(
 ) -> None:
     reference = outputs(three_link)
     immutable(private_cache)
-    for a, b in zip(outputs(three_link), reference):  # the existing entry is read as before
+    for a, b in zip(outputs(three_link), reference, strict=False):  # the existing entry is read as before
         np.testing.assert_array_equal(a, b)
     message = _clear_error(lwr4)  # lwr4 needs a new entry
     assert f"cannot write in {private_cache}" in message and "set TASKDSL_CACHE to a writable folder" in message
 
 
-def test_damaged_entry_in_a_read_only_cache_is_refused_naming_it(private_cache: Path, immutable, three_link: Robot) -> None:
+def test_damaged_entry_in_a_read_only_cache_is_refused_naming_it(
+    private_cache: Path, immutable, three_link: Robot
+) -> None:
     outputs(three_link)
     entry = functions_entry(private_cache)
     truncate(entry, 0)
@@ -277,9 +292,11 @@ def test_cli_reports_an_unusable_cache_without_traceback(tmp_path: Path) -> None
     (tmp_path / "cache").write_text("")
     result = subprocess.run(
         [sys.executable, "-m", "taskdsl", "validate", str(ROOT / "specs" / "rp_planar6r_sim1.yaml")],
-        capture_output=True, text=True, timeout=120, env={**os.environ, "TASKDSL_CACHE": str(tmp_path / "cache")},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "TASKDSL_CACHE": str(tmp_path / "cache")},
     )
     assert result.returncode != 0
     assert "Traceback" not in result.stderr
     assert f"{tmp_path / 'cache'} is a file, not a folder" in result.stderr
-

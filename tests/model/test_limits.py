@@ -19,7 +19,6 @@ from taskdsl.errors import Location, SpecError, ToolchainError
 from taskdsl.model import bridge, load_robot
 from taskdsl.model.robot import MAX_JOINTS, MAX_LINKS, MAX_URDF_BYTES
 from taskdsl.spec.types import RobotSpec
-
 from tests.model.private_cache import private_cache  # noqa: F401  (fixture)
 
 LOC = Location("specs/x.yaml", 3, 8)
@@ -45,7 +44,9 @@ def chain_urdf(joints: int, fixed_links: int = 0, mesh: str | None = None) -> st
             '<limit lower="-2" upper="2" velocity="1" effort="10"/></joint>'
         )
     for k in range(fixed_links):
-        parts.append(f'<link name="f{k}"/><joint name="fj{k}" type="fixed"><parent link="l{joints}"/><child link="f{k}"/></joint>')
+        parts.append(
+            f'<link name="f{k}"/><joint name="fj{k}" type="fixed"><parent link="l{joints}"/><child link="f{k}"/></joint>'
+        )
     parts.append("</robot>")
     return "\n".join(parts)
 
@@ -66,7 +67,10 @@ def test_too_many_joints_are_refused_before_pinocchio(tmp_path: Path) -> None:
         _load(tmp_path, chain_urdf(500))
     message = str(info.value)
     assert message.startswith("specs/x.yaml:3:8: robot file ")
-    assert f"has 501 links and 500 movable joints; taskdsl accepts at most {MAX_LINKS} links and {MAX_JOINTS} movable joints" in message
+    assert (
+        f"has 501 links and 500 movable joints; taskdsl accepts at most {MAX_LINKS} links and {MAX_JOINTS} movable joints"
+        in message
+    )
 
 
 def test_too_many_links_are_refused(tmp_path: Path) -> None:
@@ -92,11 +96,15 @@ def test_binding_many_links_is_linear(tmp_path: Path) -> None:
 # --- the bridge's memory --------------------------------------------------------------------
 
 
-def test_bridge_out_of_memory_is_a_clear_error(private_cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_bridge_out_of_memory_is_a_clear_error(
+    private_cache: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """The 64-joint chain needs about 120 MB of address space; 80 MB makes it run out."""
     robot = _load(tmp_path, chain_urdf(MAX_JOINTS))
     monkeypatch.setattr(bridge, "BRIDGE_MEMORY_LIMIT", 80 * 2**20)
-    with pytest.raises(ToolchainError, match=r"ran out of memory \(limit 80 MiB of address space\) on model 'chain64' \(64 joints"):
+    with pytest.raises(
+        ToolchainError, match=r"ran out of memory \(limit 80 MiB of address space\) on model 'chain64' \(64 joints"
+    ):
         bridge.robot_functions(robot.model, robot.digest)
     assert not [p for p in private_cache.iterdir() if p.name.startswith("functions-")]  # nothing half-written
 
@@ -120,7 +128,9 @@ except SpecError as exc:
 
 def _scene_refusal(urdf: Path) -> str:
     pytest.importorskip("mujoco")
-    result = subprocess.run([sys.executable, "-c", _BUILD_SCENE, str(urdf)], capture_output=True, text=True, timeout=CHILD_TIMEOUT)
+    result = subprocess.run(
+        [sys.executable, "-c", _BUILD_SCENE, str(urdf)], capture_output=True, text=True, timeout=CHILD_TIMEOUT
+    )
     assert result.returncode == 3, f"exit {result.returncode}: {result.stdout}{result.stderr}"
     return result.stdout
 

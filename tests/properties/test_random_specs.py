@@ -56,7 +56,8 @@ from taskdsl.spec import ControllerSpec, LimitsSpec, RobotSpec, Spec, TaskSpec
 from taskdsl.spec.check import check_spec
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, example, given, settings, strategies as st  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
+from hypothesis import strategies as st
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE_LINK = ROOT / "tests" / "model" / "fixtures" / "three_link.urdf"
@@ -104,8 +105,12 @@ ROBOTS = {
         ),
     ),
 }
-ROWS = {"position": ("x", "y", "z"), "orientation": ("rx", "ry", "rz"), "pose": ("x", "y", "z", "rx", "ry", "rz"),
-        "wrench": ("fx", "fy", "fz", "tx", "ty", "tz")}
+ROWS = {
+    "position": ("x", "y", "z"),
+    "orientation": ("rx", "ry", "rz"),
+    "pose": ("x", "y", "z", "rx", "ry", "rz"),
+    "wrench": ("fx", "fy", "fz", "tx", "ty", "tz"),
+}
 TYPES = ("joint_position", "position", "orientation", "pose", "wrench", "joint_torque", "expression")
 
 # -- strategies --------------------------------------------------------------------------------
@@ -154,7 +159,7 @@ def bounds(draw, rows: int, full: int, scale: float, center: float, rotation: bo
         return None, None, draw(values)
     low = draw(values)
     width = draw(st.lists(_floats(0.0, scale), min_size=size, max_size=size))
-    return None, low, tuple(a + b for a, b in zip(low, width))
+    return None, low, tuple(a + b for a, b in zip(low, width, strict=False))
 
 
 @st.composite
@@ -193,14 +198,33 @@ def task_specs(draw, robot: RobotInfo, index: int) -> TaskSpec:
         subspace, rows = draw(subspaces(robot.joints, matrix_ok=False))
     else:
         full, subspace, rows = 1, None, 1
-    scale, center = {"joint_position": (1.0, 0.0), "position": (0.4, 0.3), "orientation": (0.5, 0.0),
-                     "pose": (0.3, 0.0), "wrench": (15.0, 0.0), "joint_torque": (10.0, 0.0),
-                     "expression": (0.5, 0.0)}[task_type]
+    scale, center = {
+        "joint_position": (1.0, 0.0),
+        "position": (0.4, 0.3),
+        "orientation": (0.5, 0.0),
+        "pose": (0.3, 0.0),
+        "wrench": (15.0, 0.0),
+        "joint_torque": (10.0, 0.0),
+        "expression": (0.5, 0.0),
+    }[task_type]
     matrix = subspace is not None and not isinstance(subspace[0], str)
-    target, low, high = draw(bounds(rows, full, scale, center, rotation=task_type in ("orientation", "pose"), matrix=matrix))
+    target, low, high = draw(
+        bounds(rows, full, scale, center, rotation=task_type in ("orientation", "pose"), matrix=matrix)
+    )
     gain = draw(gains(rows, equality=target is not None))
-    return TaskSpec(name=name, type=task_type, priority=priority, frame=frame, subspace=subspace, target=target,
-                    min=low, max=high, gain=gain, weight=weight, expr=expr)
+    return TaskSpec(
+        name=name,
+        type=task_type,
+        priority=priority,
+        frame=frame,
+        subspace=subspace,
+        target=target,
+        min=low,
+        max=high,
+        gain=gain,
+        weight=weight,
+        expr=expr,
+    )
 
 
 @st.composite
@@ -208,8 +232,11 @@ def specs(draw, robot_name: str) -> Spec:
     robot = ROBOTS[robot_name]
     n = len(robot.joints)
     tasks = tuple(draw(task_specs(robot, i)) for i in range(draw(st.integers(1, 5))))
-    stiffness = draw(st.one_of(_floats(50.0, 500.0).map(lambda v: (v,)),
-                               st.lists(_floats(50.0, 500.0), min_size=n, max_size=n).map(tuple)))
+    stiffness = draw(
+        st.one_of(
+            _floats(50.0, 500.0).map(lambda v: (v,)), st.lists(_floats(50.0, 500.0), min_size=n, max_size=n).map(tuple)
+        )
+    )
     controller = ControllerSpec(
         rate=draw(st.sampled_from([250.0, 500.0, 1000.0])),
         stiffness=stiffness,
@@ -239,9 +266,10 @@ def check_joint_bounds(controller, q, q_v, qdot_prev, params, result, symbolic_l
     inside; far from that window's edges the step also keeps |qdot_v - qdot_prev| <= a_max T.
     All to 1e-9 (relative to the size of the numbers compared).
     """
+
     def block(name):
         p = controller._params_by_name[name]
-        return np.broadcast_to(params[p["offset"]: p["offset"] + p["shape"][0] * p["shape"][1]], (controller.n,))
+        return np.broadcast_to(params[p["offset"] : p["offset"] + p["shape"][0] * p["shape"][1]], (controller.n,))
 
     lower, upper, qdot = result.joint_velocity_lower, result.joint_velocity_upper, result.qdot_v
     scale = 1 + np.maximum(np.abs(lower), np.abs(upper))
@@ -278,8 +306,12 @@ _SOLVERS: dict[tuple[int, int], ca.Function] = {}
 def _qp_solver(variables: int, constraints: int) -> ca.Function:
     key = (variables, constraints)
     if key not in _SOLVERS:
-        _SOLVERS[key] = ca.conic("lex", "qpoases", {"h": ca.Sparsity.dense(variables, variables), "a": ca.Sparsity.dense(constraints, variables)},
-                                 {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12})
+        _SOLVERS[key] = ca.conic(
+            "lex",
+            "qpoases",
+            {"h": ca.Sparsity.dense(variables, variables), "a": ca.Sparsity.dense(constraints, variables)},
+            {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12},
+        )
     return _SOLVERS[key]
 
 
@@ -293,10 +325,10 @@ class Lexicographic:
 def lexicographic(hierarchy, A, vel_lower, vel_upper, qdot_lower, qdot_upper, rho) -> Lexicographic:
     """Solve the levels one by one with qpOASES, each over x = [qdot; s]:
 
-        min 1/2 rho |qdot|^2 + 1/2 sum_r w_r s_r^2
-        s.t. lower_i <= A_i qdot - s <= upper_i,
-             lower_j + s*_j <= A_j qdot <= upper_j + s*_j   (j < i; s*_j = violation at level j's optimum)
-             qdot_lower <= qdot <= qdot_upper
+    min 1/2 rho |qdot|^2 + 1/2 sum_r w_r s_r^2
+    s.t. lower_i <= A_i qdot - s <= upper_i,
+         lower_j + s*_j <= A_j qdot <= upper_j + s*_j   (j < i; s*_j = violation at level j's optimum)
+         qdot_lower <= qdot <= qdot_upper
     """
     n = A.shape[1]
     lo_shift, hi_shift = np.zeros(0), np.zeros(0)
@@ -315,8 +347,15 @@ def lexicographic(hierarchy, A, vel_lower, vel_upper, qdot_lower, qdot_upper, rh
             return Lexicographic(False, violations, largest)  # crossed rows: no reference (asserted apart)
         H = np.diag(np.concatenate([np.full(n, rho), np.asarray(level.weights, dtype=float)]))
         solver = _qp_solver(n + k, above + k)
-        sol = solver(h=H, g=np.zeros(n + k), a=C, lba=lba, uba=uba,
-                     lbx=np.concatenate([qdot_lower, np.full(k, -np.inf)]), ubx=np.concatenate([qdot_upper, np.full(k, np.inf)]))
+        sol = solver(
+            h=H,
+            g=np.zeros(n + k),
+            a=C,
+            lba=lba,
+            uba=uba,
+            lbx=np.concatenate([qdot_lower, np.full(k, -np.inf)]),
+            ubx=np.concatenate([qdot_upper, np.full(k, np.inf)]),
+        )
         if not solver.stats()["success"]:
             return Lexicographic(False, violations, largest)
         qdot = np.clip(np.array(sol["x"]).ravel()[:n], qdot_lower, qdot_upper)
@@ -361,7 +400,7 @@ def random_state(controller, rng, params0):
     upper = controller.parameter("limits.position_upper").ravel()
     lower, upper = np.maximum(lower, -3.0), np.minimum(upper, 3.0)
     q = rng.uniform(lower + 0.1 * (upper - lower), upper - 0.1 * (upper - lower))
-    reach = (controller.parameter("limits.torque").ravel() / controller.parameter("controller.stiffness").ravel())
+    reach = controller.parameter("limits.torque").ravel() / controller.parameter("controller.stiffness").ravel()
     q_v = q + rng.uniform(-1.2, 1.2, n) * np.minimum(reach, 0.1)  # sometimes outside the torque window
     qdot_prev = rng.uniform(-1, 1, n) * np.minimum(controller.parameter("limits.velocity").ravel(), 1.0)
     controller.params = controller.initial_parameters(q, params0)
@@ -372,7 +411,9 @@ def random_state(controller, rng, params0):
         elif name.endswith(".min"):
             shift = rng.normal(0, 0.05)
             controller.set_parameter(name, controller.parameter(name) + shift)
-            controller.set_parameter(name[: -len(".min")] + ".max", controller.parameter(name[: -len(".min")] + ".max") + shift)
+            controller.set_parameter(
+                name[: -len(".min")] + ".max", controller.parameter(name[: -len(".min")] + ".max") + shift
+            )
     return q, q_v, qdot_prev, controller.params.copy()
 
 
@@ -393,22 +434,29 @@ def check_spec_properties(spec: Spec, seed: int) -> None:
             # 2. finite
             assert np.all(np.isfinite(result.qdot_v)), result.status
             # (-7: the windows conflict and position and torque win: a solved command)
-            assert result.status >= 0 or result.status == -7, f"status {result.status} for finite inputs of a smooth spec"
+            assert result.status >= 0 or result.status == -7, (
+                f"status {result.status} for finite inputs of a smooth spec"
+            )
             out = hierarchy.problem(q, q_v, qdot_prev, params)
             # 3. joint safety bounds
-            check_joint_bounds(controller, q, q_v, qdot_prev, params, result, np.array(out[3]).ravel(), np.array(out[4]).ravel())
+            check_joint_bounds(
+                controller, q, q_v, qdot_prev, params, result, np.array(out[3]).ravel(), np.array(out[4]).ravel()
+            )
             A = np.array(out[0]).reshape(hierarchy.rows, hierarchy.n)
             vel_lower, vel_upper = np.array(out[1]).ravel(), np.array(out[2]).ravel()
             rho = float(out[8])
             assert rho >= RHO_MIN
-            reference = lexicographic(hierarchy, A, vel_lower, vel_upper, result.joint_velocity_lower,
-                                      result.joint_velocity_upper, rho)
+            reference = lexicographic(
+                hierarchy, A, vel_lower, vel_upper, result.joint_velocity_lower, result.joint_velocity_upper, rho
+            )
             solved_levels = hierarchy.levels
             if result.status > 0:  # the answer of the levels above the failed one (level 1: zero clipped)
                 failed += 1
                 solved_levels = hierarchy.levels[: result.status - 1]
                 if result.status == 1:
-                    np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
+                    np.testing.assert_array_equal(
+                        result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper)
+                    )
             assert np.all(np.isfinite(result.sigma)) and np.all(np.isfinite(result.slack))
             assert np.all(result.sigma_lower <= result.sigma_upper), "task bounds crossed"
             assert np.all(result.velocity_lower <= result.velocity_upper), "task velocity bounds crossed"
@@ -416,7 +464,7 @@ def check_spec_properties(spec: Spec, seed: int) -> None:
                 continue
             # 4. strict priority, lexicographically (over the levels solved)
             retried = any(flag > 10 for flag in result.level_status)
-            for level, achieved_ref in zip(solved_levels, reference.violations):
+            for level, achieved_ref in zip(solved_levels, reference.violations, strict=False):
                 tol = priority_tolerance(reference, level.weights, retried)
                 rows = slice(level.offset, level.offset + level.dim)
                 s = violation(A[rows], result.qdot_v, vel_lower[rows], vel_upper[rows])
@@ -432,8 +480,14 @@ def check_spec_properties(spec: Spec, seed: int) -> None:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-SETTINGS = settings(max_examples=SPECS_PER_ROBOT, deadline=None, derandomize=True, database=None, print_blob=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+SETTINGS = settings(
+    max_examples=SPECS_PER_ROBOT,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 
 
 @SETTINGS
@@ -458,11 +512,20 @@ LINK7_MATRIX_SUBSPACE = Spec(
     name="prop_lwr4",
     tasks=(
         TaskSpec(name="t0_joint_position", type="joint_position", priority=1, target=(0.0,), gain=1.0),
-        TaskSpec(name="t1_position", type="position", priority=1, frame="link7",
-                 subspace=((-0.39061546168118233, -0.18476577747592712, 0.901821029123469),
-                           (0.9179115255370166, -0.15234973311446096, 0.3663713827610705),
-                           (0.06969929972318964, 0.9709022434280746, 0.2291087980074715)),
-                 target=(3.908408314115307e-207, 0.0, 0.32404990593122535), gain=0.9, weight=0.1),
+        TaskSpec(
+            name="t1_position",
+            type="position",
+            priority=1,
+            frame="link7",
+            subspace=(
+                (-0.39061546168118233, -0.18476577747592712, 0.901821029123469),
+                (0.9179115255370166, -0.15234973311446096, 0.3663713827610705),
+                (0.06969929972318964, 0.9709022434280746, 0.2291087980074715),
+            ),
+            target=(3.908408314115307e-207, 0.0, 0.32404990593122535),
+            gain=0.9,
+            weight=0.1,
+        ),
     ),
     controller=ControllerSpec(rate=250.0, stiffness=(500.0,), regularization=0.1),
 )
@@ -470,9 +533,24 @@ WRENCH_ON_INNER_LINKS = Spec(
     name="prop_lwr4",
     tasks=(
         TaskSpec(name="t0_wrench", type="wrench", priority=3, frame="link4", target="initial", gain=0.0, weight=10.0),
-        TaskSpec(name="t1_wrench", type="wrench", priority=2, frame="link5", max=(-6.582904677471502,), gain=17.85040853393393),
-        TaskSpec(name="t2_position", type="position", priority=2, frame="link4", min=(-1.924193409557172e-162,),
-                 max=(0.16256797276286777,), gain=0.6, weight=10.0),
+        TaskSpec(
+            name="t1_wrench",
+            type="wrench",
+            priority=2,
+            frame="link5",
+            max=(-6.582904677471502,),
+            gain=17.85040853393393,
+        ),
+        TaskSpec(
+            name="t2_position",
+            type="position",
+            priority=2,
+            frame="link4",
+            min=(-1.924193409557172e-162,),
+            max=(0.16256797276286777,),
+            gain=0.6,
+            weight=10.0,
+        ),
     ),
     controller=ControllerSpec(rate=1000.0, stiffness=(302.1604736150505,), regularization=0.1),
 )
@@ -494,16 +572,80 @@ THREE_LINK_WRENCH = Spec(
 WRENCH_GAIN_MATRIX_UNDER_HARD_ROWS = Spec(
     name="prop_lwr4",
     tasks=(
-        TaskSpec(name="t0_joint_position", type="joint_position", priority=2, subspace=("joint4",), target="initial", gain=0.1),
-        TaskSpec(name="t1_wrench", type="wrench", priority=3, frame="link5", target="initial", weight=10.0, gain=(
-            (13.555406451699668, -5.99837760352243, 5.417689627784228, 8.043742181475045, -4.766289975992058, 0.6626824086683684),
-            (-5.99837760352243, 10.636215693793751, -1.6948594835166773, -3.879060482241726, 3.2045447193423455, 2.8386437071207853),
-            (5.417689627784228, -1.6948594835166773, 11.189425526906161, 0.737335475287656, 2.037559876759935, -0.5622352579060608),
-            (8.043742181475045, -3.879060482241726, 0.737335475287656, 8.368246795383772, -6.007920935741639, 0.5782518687311695),
-            (-4.766289975992058, 3.2045447193423455, 2.037559876759935, -6.007920935741639, 9.997260806682739, -1.0258547572771812),
-            (0.6626824086683684, 2.8386437071207853, -0.5622352579060608, 0.5782518687311695, -1.0258547572771812, 5.267412052193295))),
-        TaskSpec(name="t2_expression", type="expression", priority=1, target=(0.5,), gain=2.9070862361716707,
-                 expr="atan2(position(tool).y, position(tool).x + 3)"),
+        TaskSpec(
+            name="t0_joint_position",
+            type="joint_position",
+            priority=2,
+            subspace=("joint4",),
+            target="initial",
+            gain=0.1,
+        ),
+        TaskSpec(
+            name="t1_wrench",
+            type="wrench",
+            priority=3,
+            frame="link5",
+            target="initial",
+            weight=10.0,
+            gain=(
+                (
+                    13.555406451699668,
+                    -5.99837760352243,
+                    5.417689627784228,
+                    8.043742181475045,
+                    -4.766289975992058,
+                    0.6626824086683684,
+                ),
+                (
+                    -5.99837760352243,
+                    10.636215693793751,
+                    -1.6948594835166773,
+                    -3.879060482241726,
+                    3.2045447193423455,
+                    2.8386437071207853,
+                ),
+                (
+                    5.417689627784228,
+                    -1.6948594835166773,
+                    11.189425526906161,
+                    0.737335475287656,
+                    2.037559876759935,
+                    -0.5622352579060608,
+                ),
+                (
+                    8.043742181475045,
+                    -3.879060482241726,
+                    0.737335475287656,
+                    8.368246795383772,
+                    -6.007920935741639,
+                    0.5782518687311695,
+                ),
+                (
+                    -4.766289975992058,
+                    3.2045447193423455,
+                    2.037559876759935,
+                    -6.007920935741639,
+                    9.997260806682739,
+                    -1.0258547572771812,
+                ),
+                (
+                    0.6626824086683684,
+                    2.8386437071207853,
+                    -0.5622352579060608,
+                    0.5782518687311695,
+                    -1.0258547572771812,
+                    5.267412052193295,
+                ),
+            ),
+        ),
+        TaskSpec(
+            name="t2_expression",
+            type="expression",
+            priority=1,
+            target=(0.5,),
+            gain=2.9070862361716707,
+            expr="atan2(position(tool).y, position(tool).x + 3)",
+        ),
     ),
     controller=ControllerSpec(rate=1000.0, stiffness=(301.5300035284892,), regularization=0.0),
     limits=LimitsSpec(velocity=(0.4117566361453959,)),
@@ -513,8 +655,14 @@ FOURTEEN_EQUALITY_ROWS = Spec(
     tasks=(
         TaskSpec(name="t0_joint_position", type="joint_position", priority=1, target="initial", gain=1.0),
         TaskSpec(name="t1_wrench", type="wrench", priority=1, frame="tool", target="initial", gain=1.0, weight=10.0),
-        TaskSpec(name="t2_expression", type="expression", priority=1, target=(0.0,), gain=1.0,
-                 expr="position(tool).z - position(link4).z"),
+        TaskSpec(
+            name="t2_expression",
+            type="expression",
+            priority=1,
+            target=(0.0,),
+            gain=1.0,
+            expr="position(tool).z - position(link4).z",
+        ),
     ),
     controller=ControllerSpec(rate=500.0, stiffness=(50.0,), regularization=0.0),
 )
@@ -540,8 +688,20 @@ def test_rotation_target_of_one_value_is_refused_by_the_check(task_type, size):
 
 
 def test_range_through_a_matrix_subspace_keeps_its_bounds_ordered(tmp_path):
-    spec = Spec(name="box_down", tasks=(TaskSpec(name="low", type="position", frame="tool", subspace=((0.0, 0.0, -1.0),),
-                                                 min=(-1.0, -1.0, 0.0), max=(1.0, 1.0, 0.25), gain=1.0),))
+    spec = Spec(
+        name="box_down",
+        tasks=(
+            TaskSpec(
+                name="low",
+                type="position",
+                frame="tool",
+                subspace=((0.0, 0.0, -1.0),),
+                min=(-1.0, -1.0, 0.0),
+                max=(1.0, 1.0, 0.25),
+                gain=1.0,
+            ),
+        ),
+    )
     controller = _compile(spec, tmp_path)
     q0 = np.radians([45, -31, 0, 63, 0, -86, 0])
     controller.reset(q0)
@@ -554,13 +714,21 @@ def test_gain_matrix_on_a_range_task_is_a_located_error(tmp_path):
     """Lambda (min - sigma) <= A qdot <= Lambda (max - sigma) needs a diagonal Lambda on a range:
     a coupling matrix crossed the bounds inside the box (row x: -0.22 > -0.52 here)."""
     coupled = ((3.0, -2.0, 0.0), (-2.0, 3.0, 0.0), (0.0, 0.0, 3.0))
-    spec = Spec(name="gain_matrix", tasks=(TaskSpec(
-        name="box", type="position", frame="tool", min=(0.2, 0.2, 0.4), max=(0.5, 0.8, 0.7), gain=coupled),))
-    with pytest.raises(SpecError, match=r"range \(min < max\) with a non-diagonal gain matrix; a range takes one gain per row"):
+    spec = Spec(
+        name="gain_matrix",
+        tasks=(
+            TaskSpec(name="box", type="position", frame="tool", min=(0.2, 0.2, 0.4), max=(0.5, 0.8, 0.7), gain=coupled),
+        ),
+    )
+    with pytest.raises(
+        SpecError, match=r"range \(min < max\) with a non-diagonal gain matrix; a range takes one gain per row"
+    ):
         _compile(spec, tmp_path)
     # On an equality task the matrix is fine (both bounds are Lambda (target - sigma)).
-    target = Spec(name="gain_matrix_eq", tasks=(TaskSpec(
-        name="point", type="position", frame="tool", target=(0.42, 0.42, 0.55), gain=coupled),))
+    target = Spec(
+        name="gain_matrix_eq",
+        tasks=(TaskSpec(name="point", type="position", frame="tool", target=(0.42, 0.42, 0.55), gain=coupled),),
+    )
     controller = _compile(target, tmp_path / "eq")
     q0 = np.radians([45, -31, 0, 63, 0, -86, 0])  # Table III's start: the tool at (0.42, 0.42, 0.55)
     controller.reset(q0)
@@ -598,9 +766,12 @@ def test_badly_scaled_level_is_solved_to_optimality(tmp_path):
     raised for it (flagged + 10), which changes this cost by ~1e-16."""
     from taskdsl.runtime.reference import ReferenceSolver
 
-    spec = Spec(name="suboptimal", tasks=(TaskSpec(name="hold", type="wrench", frame="tool", target=(0.013,), gain=42.35, weight=10.0),),
-                controller=ControllerSpec(stiffness=(143.8,), regularization=0.0),
-                limits=LimitsSpec(position=((-1.8,), (1.8,)), velocity=(0.524,)))
+    spec = Spec(
+        name="suboptimal",
+        tasks=(TaskSpec(name="hold", type="wrench", frame="tool", target=(0.013,), gain=42.35, weight=10.0),),
+        controller=ControllerSpec(stiffness=(143.8,), regularization=0.0),
+        limits=LimitsSpec(position=((-1.8,), (1.8,)), velocity=(0.524,)),
+    )
     controller = _compile(spec, tmp_path)
     robot, kinematics = pipeline.bind(spec)
     hierarchy = pipeline.lower(spec, robot, kinematics)
@@ -611,7 +782,12 @@ def test_badly_scaled_level_is_solved_to_optimality(tmp_path):
     result = controller.step(q, q_v)
     expected = ReferenceSolver(hierarchy, "qpoases").solve(q, q_v, qdot_prev, controller.params)
     out = hierarchy.problem(q, q_v, qdot_prev, controller.params)
-    A, lower, upper, rho = np.array(out[0]).reshape(hierarchy.rows, 7), np.array(out[1]).ravel(), np.array(out[2]).ravel(), float(out[8])
+    A, lower, upper, rho = (
+        np.array(out[0]).reshape(hierarchy.rows, 7),
+        np.array(out[1]).ravel(),
+        np.array(out[2]).ravel(),
+        float(out[8]),
+    )
 
     def cost(qdot):
         s = violation(A, qdot, lower, upper)

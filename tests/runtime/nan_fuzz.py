@@ -37,8 +37,9 @@ from taskdsl import pipeline
 ROOT = Path(__file__).resolve().parents[2]
 SPECS = ROOT / "specs"
 DBL_MAX = float(np.finfo(float).max)
-EXTREMES = np.array([1e300, -1e300, 1e308, -1e308, DBL_MAX, -DBL_MAX, 1e150, -1e150, 1e20, -1e20,
-                     1e-300, -1e-300, 5e-324, 0.0])
+EXTREMES = np.array(
+    [1e300, -1e300, 1e308, -1e308, DBL_MAX, -DBL_MAX, 1e150, -1e150, 1e20, -1e20, 1e-300, -1e-300, 5e-324, 0.0]
+)
 # Violations smaller than this (relative) are round-off of the solvers, not broken limits.
 LIMIT_TOLERANCE = 1e-6
 # Statuses whose qdot_v is the solved command (ok, acceleration limit broken, clipped); every
@@ -46,8 +47,15 @@ LIMIT_TOLERANCE = 1e-6
 # level k > 1 of the cascade, which returns the answer of the levels above (checked to lie
 # inside the joint bounds like every command).
 KEEPS_COMMAND = (0, -7, -8)
-COUNTS = ("nan_qdot", "nan_qdot_status_0", "nonfinite_output", "ok_outside_joint_bounds",
-          "ok_outside_acceleration_window", "outside_joint_bounds", "not_the_fallback")
+COUNTS = (
+    "nan_qdot",
+    "nan_qdot_status_0",
+    "nonfinite_output",
+    "ok_outside_joint_bounds",
+    "ok_outside_acceleration_window",
+    "outside_joint_bounds",
+    "not_the_fallback",
+)
 
 
 def fuzz_specs() -> dict:
@@ -55,7 +63,9 @@ def fuzz_specs() -> dict:
     table3 = pipeline.load(SPECS / "table3_cup_holding.yaml")
     return {
         "cascade": table3,
-        "hqp": dataclasses.replace(table3, name="table3_hqp", controller=dataclasses.replace(table3.controller, strategy="hqp")),
+        "hqp": dataclasses.replace(
+            table3, name="table3_hqp", controller=dataclasses.replace(table3.controller, strategy="hqp")
+        ),
         "ghc": pipeline.load(SPECS / "ghc_priority_switch.yaml"),
         "reverse_priority": pipeline.load(SPECS / "rp_planar6r_sim1.yaml"),
     }
@@ -67,8 +77,11 @@ def start_of(spec) -> np.ndarray:
 
 
 def _gain_entries(controller) -> np.ndarray:
-    entries = [np.arange(p["offset"], p["offset"] + p["shape"][0] * p["shape"][1])
-               for p in controller.manifest["parameters"] if p["name"].endswith(".gain")]
+    entries = [
+        np.arange(p["offset"], p["offset"] + p["shape"][0] * p["shape"][1])
+        for p in controller.manifest["parameters"]
+        if p["name"].endswith(".gain")
+    ]
     return np.concatenate(entries) if entries else np.arange(controller.params.size)
 
 
@@ -82,14 +95,17 @@ def extreme_inputs(controller, q0: np.ndarray, seed: int):
     gains = _gain_entries(controller)
     while True:
         q = q0 + rng.uniform(-0.5, 0.5, controller.n)
-        inputs = {"q": q, "q_v": q + rng.uniform(-0.05, 0.05, controller.n),
-                  "qdot_prev": rng.uniform(-0.3, 0.3, controller.n),
-                  "p": controller.initial_parameters(q, controller.default_parameters())}
+        inputs = {
+            "q": q,
+            "q_v": q + rng.uniform(-0.05, 0.05, controller.n),
+            "qdot_prev": rng.uniform(-0.3, 0.3, controller.n),
+            "p": controller.initial_parameters(q, controller.default_parameters()),
+        }
         mode = rng.uniform()
         if mode < 0.2:  # a whole state vector of extremes
             which = ("q", "q_v", "qdot_prev")[rng.integers(3)]
             inputs[which] = _extreme(rng, controller.n)
-        else:          # one to four entries anywhere (gains favoured)
+        else:  # one to four entries anywhere (gains favoured)
             for _ in range(1 if mode < 0.7 else int(rng.integers(2, 5))):
                 which = ("q", "q_v", "qdot_prev", "p", "gain")[rng.integers(5)]
                 if which == "gain":
@@ -107,7 +123,7 @@ def fuzz(controller, q0: np.ndarray, steps: int, seed: int = 0) -> dict:
     a_slice = slice(acceleration["offset"], acceleration["offset"] + controller.n)
     counts = Counter()
     statuses = Counter()
-    for _, inputs in zip(range(steps), extreme_inputs(controller, q0, seed)):
+    for _, inputs in zip(range(steps), extreme_inputs(controller, q0, seed), strict=False):
         controller.qdot_prev = inputs["qdot_prev"]
         result = controller.step(inputs["q"], inputs["q_v"], inputs["p"])
         statuses[result.status] += 1
@@ -126,9 +142,14 @@ def fuzz(controller, q0: np.ndarray, steps: int, seed: int = 0) -> dict:
             counts["ok_outside_joint_bounds"] += bool(np.any(qdot < lower - slack) or np.any(qdot > upper + slack))
             window = np.maximum(inputs["p"][a_slice], 0.0) * controller.period
             change = np.abs(qdot - inputs["qdot_prev"])
-            counts["ok_outside_acceleration_window"] += bool(np.any(change > window + LIMIT_TOLERANCE * np.maximum(1.0, window)))
-    return {"steps": steps, **{k: int(counts[k]) for k in COUNTS},
-            "statuses": {str(k): v for k, v in sorted(statuses.items())}}
+            counts["ok_outside_acceleration_window"] += bool(
+                np.any(change > window + LIMIT_TOLERANCE * np.maximum(1.0, window))
+            )
+    return {
+        "steps": steps,
+        **{k: int(counts[k]) for k in COUNTS},
+        "statuses": {str(k): v for k, v in sorted(statuses.items())},
+    }
 
 
 def main(argv: list[str]) -> int:
@@ -139,7 +160,9 @@ def main(argv: list[str]) -> int:
         specs = fuzz_specs()
         controllers = {strategy: pipeline.compile(spec, Path(folder) / strategy) for strategy, spec in specs.items()}
         for strategy, controller in controllers.items():
-            sys.stdout.write(json.dumps({"strategy": strategy, **fuzz(controller, start_of(specs[strategy]), steps)}) + "\n")
+            sys.stdout.write(
+                json.dumps({"strategy": strategy, **fuzz(controller, start_of(specs[strategy]), steps)}) + "\n"
+            )
             sys.stdout.flush()
     return 0
 

@@ -84,7 +84,9 @@ def test_values_that_are_not_real_numbers_are_refused(controller, where, value):
     assert_unchanged(controller, before)
 
 
-@pytest.mark.parametrize("value", [0.0, np.zeros(3), "params", np.zeros(1000)], ids=["scalar", "short", "string", "long"])
+@pytest.mark.parametrize(
+    "value", [0.0, np.zeros(3), "params", np.zeros(1000)], ids=["scalar", "short", "string", "long"]
+)
 @pytest.mark.parametrize("where", ["setter", "step", "initial_parameters"])
 def test_parameter_vectors_of_another_shape_are_refused(controller, where, value):
     before = state(controller)

@@ -68,7 +68,9 @@ def test_compiled_cascade_matches_qpoases_reference(spec, compiled):
             failures += 1
             assert result.status > 0, result.status
             if result.status == 1:
-                np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
+                np.testing.assert_array_equal(
+                    result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper)
+                )
             continue
         compared += 1
         retries += any(flag > 10 for flag in result.level_status)
@@ -80,7 +82,9 @@ def test_compiled_cascade_matches_qpoases_reference(spec, compiled):
     assert compared >= 0.98 * STATES
 
 
-@pytest.mark.parametrize("spec", [SPECS / "table2_point_to_point.yaml", SPECS / "table3_cup_holding.yaml"], ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "spec", [SPECS / "table2_point_to_point.yaml", SPECS / "table3_cup_holding.yaml"], ids=lambda p: p.stem
+)
 def test_compiled_cascade_matches_ipopt_reference(spec, compiled):
     controller, hierarchy = compiled(spec)
     reference = ReferenceSolver(hierarchy, "ipopt")

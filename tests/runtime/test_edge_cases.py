@@ -34,8 +34,17 @@ def spec(name: str, *tasks: TaskSpec, regularization: float = 0.01) -> Spec:
 def assert_defined(result, statuses=(0,)) -> None:
     """Finite everywhere, inside the joint bounds, and one of the expected statuses."""
     assert result.status in statuses, (result.status, result.level_status)
-    for name in ("qdot_v", "slack", "sigma", "sigma_lower", "sigma_upper", "velocity_lower", "velocity_upper",
-                 "joint_velocity_lower", "joint_velocity_upper"):
+    for name in (
+        "qdot_v",
+        "slack",
+        "sigma",
+        "sigma_lower",
+        "sigma_upper",
+        "velocity_lower",
+        "velocity_upper",
+        "joint_velocity_lower",
+        "joint_velocity_upper",
+    ):
         assert np.all(np.isfinite(getattr(result, name))), name
     assert np.all(result.qdot_v >= result.joint_velocity_lower - 1e-9)
     assert np.all(result.qdot_v <= result.joint_velocity_upper + 1e-9)
@@ -43,7 +52,9 @@ def assert_defined(result, statuses=(0,)) -> None:
         assert np.all(result.qdot_v == 0.0)
     elif result.status == 1 or result.status in (-2, -3, -4, -5, -6):  # the fallback: zero clipped (-7, -8 keep
         # the solved command; a failed level k > 1 of the cascade, the answer of the levels above)
-        np.testing.assert_array_equal(result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper))
+        np.testing.assert_array_equal(
+            result.qdot_v, np.clip(0.0, result.joint_velocity_lower, result.joint_velocity_upper)
+        )
 
 
 def start(controller, q0) -> None:
@@ -81,7 +92,9 @@ SINGULAR = {
 @pytest.mark.parametrize("case", sorted(SINGULAR))
 @pytest.mark.parametrize("rho", [0.0, 0.01], ids=["rho_0", "rho_0.01"])
 def test_singular_configuration(case, rho, compiled):
-    controller, _ = compiled(spec(f"singular_{int(rho * 100)}", POSE, replace(REACH_FAR, priority=2), regularization=rho))
+    controller, _ = compiled(
+        spec(f"singular_{int(rho * 100)}", POSE, replace(REACH_FAR, priority=2), regularization=rho)
+    )
     results = rollout(controller, SINGULAR[case], 300)
     # rho > 0 keeps the command bounded near the singularity; the joint limits bound it anyway
     assert max(np.abs(r.qdot_v).max() for r in results) <= 0.5 + 1e-9
@@ -95,6 +108,7 @@ def test_singular_configuration_with_force_task(case, compiled):
 
 
 # -- unreachable and contradictory tasks ----------------------------------------------------------
+
 
 def test_target_far_outside_the_workspace(compiled):
     far = TaskSpec(name="far", type="position", frame="tool", target=(10.0, -10.0, 10.0), gain=5.0)
@@ -117,14 +131,20 @@ def test_target_far_outside_the_workspace_below_a_range_task(compiled):
 @pytest.mark.parametrize("kind", ["opposite_positions", "opposite_joint_targets", "force_against_position"])
 def test_contradictory_equal_priority_tasks(kind, compiled):
     if kind == "opposite_positions":
-        tasks = (TaskSpec(name="left", type="position", frame="tool", target=(0.4, 0.4, 0.6), gain=3.0),
-                 TaskSpec(name="right", type="position", frame="tool", target=(0.4, -0.4, 0.6), gain=3.0))
+        tasks = (
+            TaskSpec(name="left", type="position", frame="tool", target=(0.4, 0.4, 0.6), gain=3.0),
+            TaskSpec(name="right", type="position", frame="tool", target=(0.4, -0.4, 0.6), gain=3.0),
+        )
     elif kind == "opposite_joint_targets":
-        tasks = (TaskSpec(name="up", type="joint_position", target=(1.0,), gain=3.0),
-                 TaskSpec(name="down", type="joint_position", target=(-1.0,), gain=3.0, weight=3.0))
+        tasks = (
+            TaskSpec(name="up", type="joint_position", target=(1.0,), gain=3.0),
+            TaskSpec(name="down", type="joint_position", target=(-1.0,), gain=3.0, weight=3.0),
+        )
     else:
-        tasks = (TaskSpec(name="push", type="wrench", frame="tool", subspace=("fx",), min=(5.0,), max=(10.0,), gain=100.0),
-                 TaskSpec(name="stay", type="position", frame="tool", target="initial", gain=3.0))
+        tasks = (
+            TaskSpec(name="push", type="wrench", frame="tool", subspace=("fx",), min=(5.0,), max=(10.0,), gain=100.0),
+            TaskSpec(name="stay", type="position", frame="tool", target="initial", gain=3.0),
+        )
     controller, _ = compiled(spec(f"contradiction_{kind}", *tasks))
     results = rollout(controller, Q_TABLE3, 3000 if kind == "opposite_joint_targets" else 300)
     assert np.abs(results[-1].slack).max() > 1e-3  # the conflict ends in slack
@@ -137,8 +157,15 @@ def test_contradictory_equal_priority_tasks(kind, compiled):
 def test_zero_gain_holds_still(kind, compiled):
     task = {
         "equality": TaskSpec(name="hold", type="position", frame="tool", target=(0.8, 0.0, 0.3), gain=0.0),
-        "range": TaskSpec(name="hold", type="position", frame="tool", min=(0.6, -0.1, 0.2), max=(0.7, 0.1, 0.3), gain=0.0),
-        "matrix": TaskSpec(name="hold", type="joint_position", target=(0.5,), gain=tuple(tuple(0.0 for _ in range(7)) for _ in range(7))),
+        "range": TaskSpec(
+            name="hold", type="position", frame="tool", min=(0.6, -0.1, 0.2), max=(0.7, 0.1, 0.3), gain=0.0
+        ),
+        "matrix": TaskSpec(
+            name="hold",
+            type="joint_position",
+            target=(0.5,),
+            gain=tuple(tuple(0.0 for _ in range(7)) for _ in range(7)),
+        ),
         "force": TaskSpec(name="hold", type="wrench", frame="tool", min=(1.0,), max=(2.0,), gain=0.0),
     }[kind]
     controller, _ = compiled(spec(f"zero_gain_{kind}", task))
@@ -149,6 +176,7 @@ def test_zero_gain_holds_still(kind, compiled):
 
 
 # -- regularization ---------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("runtime_rho", [0.0, 1e-12, -1.0], ids=["rho_0", "rho_1e-12", "rho_negative"])
 def test_rho_below_the_minimum_runs_as_rho_min(runtime_rho, compiled):
@@ -205,7 +233,9 @@ def test_nonfinite_input_gives_status_minus_1(case, compiled):
     assert_defined(result, statuses=(-1,))
     # the next, finite step recovers
     controller.qdot_prev = np.zeros(7)
-    assert_defined(controller.step(np.radians([44, -31, 34, 49, 78, 71, -105]), np.radians([44, -31, 34, 49, 78, 71, -105])))
+    assert_defined(
+        controller.step(np.radians([44, -31, 34, 49, 78, 71, -105]), np.radians([44, -31, 34, 49, 78, 71, -105]))
+    )
 
 
 # -- expressions undefined at a configuration ---------------------------------------------------------
@@ -215,8 +245,16 @@ UNDEFINED = {
     "sqrt_of_negative": ("sqrt(position(tool).z - 2)", Q_TABLE3, None),
     "log_of_negative": ("log(q[1])", np.array([0.0, -0.5, 0, 0.5, 0, 0.5, 0]), np.array([0.0, 0.5, 0, 0.5, 0, 0.5, 0])),
     "acos_out_of_range": ("acos(2 * rotation(tool)[2, 2] - 3)", Q_TABLE3, None),
-    "division_by_zero": ("1 / joint3", np.array([0.1, 0.5, 0.0, 0.5, 0, 0.5, 0]), np.array([0.1, 0.5, 0.3, 0.5, 0, 0.5, 0])),
-    "sqrt_derivative_at_zero": ("sqrt(joint3 ^ 2)", np.array([0.1, 0.5, 0.0, 0.5, 0, 0.5, 0]), np.array([0.1, 0.5, 0.3, 0.5, 0, 0.5, 0])),
+    "division_by_zero": (
+        "1 / joint3",
+        np.array([0.1, 0.5, 0.0, 0.5, 0, 0.5, 0]),
+        np.array([0.1, 0.5, 0.3, 0.5, 0, 0.5, 0]),
+    ),
+    "sqrt_derivative_at_zero": (
+        "sqrt(joint3 ^ 2)",
+        np.array([0.1, 0.5, 0.0, 0.5, 0, 0.5, 0]),
+        np.array([0.1, 0.5, 0.3, 0.5, 0, 0.5, 0]),
+    ),
 }
 
 
@@ -235,6 +273,7 @@ def test_expression_undefined_at_a_configuration(case, compiled):
 
 
 # -- states the joint bounds must catch ---------------------------------------------------------------
+
 
 @pytest.mark.parametrize("case", ["q_beyond_position_limit", "q_v_beyond_torque_window", "fast_previous_command"])
 def test_state_outside_the_joint_windows(case, compiled):
@@ -274,6 +313,7 @@ def test_absurd_finite_numbers_give_a_visible_status(case, compiled):
 
 
 # -- known bugs -----------------------------------------------------------------------------------------
+
 
 def test_finite_but_huge_input_never_gives_nan(compiled):
     controller, _ = compiled(TABLE3)

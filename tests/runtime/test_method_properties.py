@@ -91,7 +91,9 @@ def test_equality_task_converges_exponentially_with_its_gain(tmp_path):
         name="posture_only",
         controller=ControllerSpec(rate=500.0, regularization=rho),
         limits=LimitsSpec(velocity=(10.0,), acceleration=(1e4,), torque=(1e3,)),
-        tasks=(TaskSpec("posture", "joint_position", priority=1, target=(0.2, 0.4, -0.3, -1.0, 0.5, 0.6, -0.2), gain=gain),),
+        tasks=(
+            TaskSpec("posture", "joint_position", priority=1, target=(0.2, 0.4, -0.3, -1.0, 0.5, 0.6, -0.2), gain=gain),
+        ),
     )
     controller = pipeline.compile(spec, tmp_path / "posture")
     errors = rollout(controller, [0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0], 1000)

@@ -22,8 +22,15 @@ from tests.runtime.nan_fuzz import fuzz_specs, start_of
 
 SPECS = fuzz_specs()
 STRATEGIES = sorted(SPECS)
-STATUS = {"ACCELERATION_LIMIT_BROKEN": -7, "INVALID_LIMITS": -4, "NEGATIVE_GAIN": -5, "NULL_ARGUMENT": -6,
-          "CLIPPED_TO_JOINT_BOUNDS": -8, "NONFINITE_COMMAND": -3, "NONFINITE_TASK_DATA": -2}
+STATUS = {
+    "ACCELERATION_LIMIT_BROKEN": -7,
+    "INVALID_LIMITS": -4,
+    "NEGATIVE_GAIN": -5,
+    "NULL_ARGUMENT": -6,
+    "CLIPPED_TO_JOINT_BOUNDS": -8,
+    "NONFINITE_COMMAND": -3,
+    "NONFINITE_TASK_DATA": -2,
+}
 
 
 def at_rest(strategy, compiled):
@@ -40,11 +47,15 @@ def assert_fallback(result) -> None:
 
 # -- the codes, one list in three places -------------------------------------------------------------
 
+
 def header_codes(controller) -> dict[str, int]:
     prefix = controller.manifest["prefix"].upper()
     header = (controller.folder / f"{controller.manifest['prefix']}.h").read_text()
-    return {name: int(value) for name, value in re.findall(rf"#define {prefix}_([A-Z_]+) \(?(-?\d+)\)?\n", header)
-            if name not in ("N", "NP", "NROWS", "NLEVELS")}
+    return {
+        name: int(value)
+        for name, value in re.findall(rf"#define {prefix}_([A-Z_]+) \(?(-?\d+)\)?\n", header)
+        if name not in ("N", "NP", "NROWS", "NLEVELS")
+    }
 
 
 def test_status_codes_agree_in_header_manifest_and_readme(compiled):
@@ -53,12 +64,13 @@ def test_status_codes_agree_in_header_manifest_and_readme(compiled):
     assert set(codes.values()) == {int(k) for k in controller.manifest["status_codes"] if k != "k>0"}
     assert all(codes[name] == value for name, value in STATUS.items())
     readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Safety and failure behaviour"):]
+    section = readme[readme.index("## Safety and failure behaviour") :]
     section = section[: section.index("\n## ", 1)]
     assert {int(v) for v in re.findall(r"^\| (-?\d+) \|", section, re.M)} == set(codes.values())
 
 
 # -- hard limits are hard, and a broken one is never "ok" ---------------------------------------------
+
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
 def test_conflicting_windows_keep_position_and_torque_and_say_so(strategy, compiled):
@@ -176,8 +188,24 @@ def guard(compiled, tmp_path_factory):
     work = tmp_path_factory.mktemp("guard")
     (work / "guard_harness.c").write_text(HARNESS.format(prefix=prefix))
     folder = controller.folder
-    run_compiler([compiler(), *CFLAGS, "-shared", "-I", str(folder), "-I", str(folder / "daqp" / "include"), "-o", "guard.so",
-                  "guard_harness.c", str(folder / f"{prefix}_problem.c"), str(daqp_library()), "-lm"], work)
+    run_compiler(
+        [
+            compiler(),
+            *CFLAGS,
+            "-shared",
+            "-I",
+            str(folder),
+            "-I",
+            str(folder / "daqp" / "include"),
+            "-o",
+            "guard.so",
+            "guard_harness.c",
+            str(folder / f"{prefix}_problem.c"),
+            str(daqp_library()),
+            "-lm",
+        ],
+        work,
+    )
     library = ctypes.CDLL(str(work / "guard.so"))
     function = library.guard_under_test
     function.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]

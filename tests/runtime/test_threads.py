@@ -48,9 +48,13 @@ def test_a_call_while_another_thread_is_inside_one_raises(compiled):
     holder.start()
     try:
         assert inside.wait(10)
-        for call in (lambda: controller.step(q, q), lambda: controller.reset(q),
-                     lambda: setattr(controller, "params", before[0]), lambda: setattr(controller, "qdot_prev", q),
-                     lambda: controller.set_parameter("limits.velocity", 1.0)):
+        for call in (
+            lambda: controller.step(q, q),
+            lambda: controller.reset(q),
+            lambda: setattr(controller, "params", before[0]),
+            lambda: setattr(controller, "qdot_prev", q),
+            lambda: controller.set_parameter("limits.velocity", 1.0),
+        ):
             with pytest.raises(ConcurrentUseError, match="one thread at a time"):
                 call()
     finally:
@@ -89,7 +93,7 @@ def test_two_threads_on_one_controller_get_refusals_never_wrong_results(compiled
     assert outcome[0]["wrong"] == outcome[1]["wrong"] == 0, outcome
     assert outcome[0]["refused"] + outcome[1]["refused"] > 0, outcome  # they did overlap
     assert outcome[0]["ok"] + outcome[1]["ok"] > 0, outcome  # (one thread may get every turn: GIL scheduling)
-    for state, value in zip(states, expected):  # the workspace is intact
+    for state, value in zip(states, expected, strict=False):  # the workspace is intact
         np.testing.assert_allclose(controller.step(*state).qdot_v, value, rtol=0, atol=1e-9)
 
 

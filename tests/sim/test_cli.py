@@ -17,19 +17,36 @@ def test_parser_options():
     parser = argparse.ArgumentParser(prog="taskdsl")
     add_sim_parser(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["sim", "x.yaml", "--duration", "2", "--out", "o", "--plot", "--video", "--viewer"])
-    assert (args.spec, args.duration, args.out, args.plot, args.video, args.viewer) == ("x.yaml", 2.0, "o", True, True, True)
+    assert (args.spec, args.duration, args.out, args.plot, args.video, args.viewer) == (
+        "x.yaml",
+        2.0,
+        "o",
+        True,
+        True,
+        True,
+    )
     assert callable(args.func)
 
 
 def test_sim_command_writes_log_plots_and_summary(tmp_path, capsys):
     out = tmp_path / "run"
-    status = main([str(SPECS / "table2_point_to_point.yaml"), "--duration", "0.4", "--out", str(out), "--plot", "--no-progress"])
+    status = main(
+        [str(SPECS / "table2_point_to_point.yaml"), "--duration", "0.4", "--out", str(out), "--plot", "--no-progress"]
+    )
     captured = capsys.readouterr()
     assert status == 0
     assert captured.out.startswith("table2_point_to_point: 0.400 s simulated (completed)")
     for piece in ("contact_force", "keep_orientation", "reach", "posture", "static torque K(q_v - q) [Nm]", "wrote "):
         assert piece in captured.out
-    for name in ("log.npz", "log.csv", "scene.xml", "tasks.png", "joints.png", "wrench.png", "controller/manifest.json"):
+    for name in (
+        "log.npz",
+        "log.csv",
+        "scene.xml",
+        "tasks.png",
+        "joints.png",
+        "wrench.png",
+        "controller/manifest.json",
+    ):
         assert (out / name).exists(), name
 
 
@@ -55,7 +72,17 @@ def test_bad_scene_is_a_located_error(tmp_path, capsys):
 def test_viewer_without_display_is_a_clear_error(tmp_path, capsys, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    status = main([str(SPECS / "table3_cup_holding.yaml"), "--duration", "0.1", "--out", str(tmp_path), "--viewer", "--no-progress"])
+    status = main(
+        [
+            str(SPECS / "table3_cup_holding.yaml"),
+            "--duration",
+            "0.1",
+            "--out",
+            str(tmp_path),
+            "--viewer",
+            "--no-progress",
+        ]
+    )
     assert status == SimulationError.exit_code  # cannot run as asked (not a spec error)
     assert "--viewer needs a display" in capsys.readouterr().err
 

@@ -49,7 +49,19 @@ def compared(tmp_path_factory):
     stdout, stderr = io.StringIO(), io.StringIO()
     try:
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-            status = main(["compare", str(TABLE2), "--strategies", ",".join(RUN + [NEVER]), "--duration", "1", "--out", str(out), "--no-progress"])
+            status = main(
+                [
+                    "compare",
+                    str(TABLE2),
+                    "--strategies",
+                    ",".join(RUN + [NEVER]),
+                    "--duration",
+                    "1",
+                    "--out",
+                    str(out),
+                    "--no-progress",
+                ]
+            )
     finally:
         mp.undo()
     return status, stdout.getvalue(), stderr.getvalue(), out
@@ -87,7 +99,7 @@ def test_table_has_one_row_per_strategy_with_finite_numbers(compared):
     # Markdown: header, rule, one row per strategy.
     table = [line for line in (out / TABLE_MD).read_text().splitlines() if line.startswith("|")]
     assert len(table) == 2 + len(RUN) + 1
-    for strategy, line in zip(RUN + [NEVER], table[2:]):
+    for strategy, line in zip(RUN + [NEVER], table[2:], strict=False):
         assert line.startswith(f"| {strategy} ")
 
 
@@ -116,7 +128,9 @@ def test_unstable_run_is_a_failed_row_scored_on_its_partial_log(compared, tmp_pa
         raise failure from cause
 
     monkeypatch.setattr(compare_module, "simulate", unstable)
-    status = main(["compare", str(TABLE2), "--strategies", "cascade", "--duration", "1", "--out", str(out), "--no-progress"])
+    status = main(
+        ["compare", str(TABLE2), "--strategies", "cascade", "--duration", "1", "--out", str(out), "--no-progress"]
+    )
     captured = capsys.readouterr()
     assert status == 1, captured.err
     row = json.loads((out / TABLE_JSON).read_text())["strategies"][0]

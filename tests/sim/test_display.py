@@ -14,7 +14,6 @@ from taskdsl.sim.plot import MAX_POINTS, envelope, figures
 from taskdsl.sim.run import effective_limits
 from taskdsl.sim.summary import entered_at, format_summary, limit_rows, task_rows
 from taskdsl.tasks.base import QP_INFINITY
-
 from tests.sim.conftest import scene_spec
 
 RATE = 500.0
@@ -39,9 +38,18 @@ def _log(lower_limit=-3.07, upper_limit=-0.07, **meta) -> SimLog:
         "task/below/upper": np.full((ROWS, 1), 0.5),
     }
     meta = {
-        "spec": "display", "rate": RATE, "joint_names": ["a", "b"], "task_names": ["below"], "completed": True,
-        "limits": {"position_lower": [lower_limit] * 2, "position_upper": [upper_limit] * 2, "velocity": [1.0] * 2,
-                   "acceleration": [DEFAULT_ACCELERATION] * 2, "torque": [10.0] * 2},
+        "spec": "display",
+        "rate": RATE,
+        "joint_names": ["a", "b"],
+        "task_names": ["below"],
+        "completed": True,
+        "limits": {
+            "position_lower": [lower_limit] * 2,
+            "position_upper": [upper_limit] * 2,
+            "velocity": [1.0] * 2,
+            "acceleration": [DEFAULT_ACCELERATION] * 2,
+            "torque": [10.0] * 2,
+        },
         **meta,
     }
     return SimLog(arrays, meta)
@@ -66,8 +74,16 @@ def test_the_summary_shows_open_sides_and_position_ranges():
 
 
 def test_a_partial_run_is_marked_in_the_summary():
-    text = format_summary(_log(completed=False, partial=True, interrupted=True, stopped_at=0.998, duration=60.0,
-                               error="interrupted (Ctrl-C) at t = 0.998 s"))
+    text = format_summary(
+        _log(
+            completed=False,
+            partial=True,
+            interrupted=True,
+            stopped_at=0.998,
+            duration=60.0,
+            error="interrupted (Ctrl-C) at t = 0.998 s",
+        )
+    )
     assert "STOPPED: interrupted (Ctrl-C) at t = 0.998 s" in text.splitlines()[0]
     assert "partial: true, interrupted at t = 0.998 s of 60 s" in text
 

@@ -215,7 +215,9 @@ def test_table3_joint_torque_task_lets_the_arm_yield(runs):
     q0 = log["q"][0]
     data = robot.model.createData()
     pin.computeJointJacobians(robot.model, data, q0)
-    jac = pin.getFrameJacobian(robot.model, data, robot.model.getFrameId(push.body), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    jac = pin.getFrameJacobian(
+        robot.model, data, robot.model.getFrameId(push.body), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )
     stiff_hold = np.abs(jac[:3].T @ np.asarray(push.force)).max()
     inside = np.all((value - lower > 0.02) & (upper - value > 0.02), axis=1)
     yielding = (t >= push.start + 0.2) & (t < push.end) & inside

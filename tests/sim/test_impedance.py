@@ -19,7 +19,6 @@ from taskdsl.sim.log import SimLog
 from taskdsl.sim.loop import ImpedanceLoop
 from taskdsl.sim.run import ImpedanceArm, simulate, static_wrench_estimate
 from taskdsl.sim.scene import build_scene, scene_of
-
 from tests.sim.conftest import Q_FRONT, HoldController, scene_spec
 
 K = 200.0
@@ -72,7 +71,11 @@ def test_pressing_gives_the_commanded_force(robot, force):
     """q_v = q + K^-1 J^T f against a wall: the measured contact force is f within 2 %."""
     q0 = Q_FRONT
     jac = pin.computeFrameJacobian(
-        robot.model, robot.model.createData(), q0, robot.model.getFrameId("tool"), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        robot.model,
+        robot.model.createData(),
+        q0,
+        robot.model.getFrameId("tool"),
+        pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
     )
     f = np.array([force, 0, 0, 0, 0, 0])
     q_v = q0 + jac.T @ f / K
@@ -119,7 +122,11 @@ def test_simulate_logs_every_step(robot, tmp_path):
     initial = ", ".join(repr(float(v)) for v in Q_FRONT)
     spec = _wall_in_front(robot, Q_FRONT, friction=0.1, extra=f"initial: [{initial}]\nduration: 1 s\n")
     jac = pin.computeFrameJacobian(
-        robot.model, robot.model.createData(), Q_FRONT, robot.model.getFrameId("tool"), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        robot.model,
+        robot.model.createData(),
+        Q_FRONT,
+        robot.model.getFrameId("tool"),
+        pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
     )
     push = jac.T @ np.array([8.0, 0, 0, 0, 0, 0]) / K / 0.1  # reach the offset in 0.1 s
 

@@ -24,7 +24,6 @@ from taskdsl.model import load_robot
 from taskdsl.outdir import claim_folder
 from taskdsl.sim.log import LOG_CSV, LOG_NPZ, WINDOW_STEPS, SimLog
 from taskdsl.sim.run import simulate
-
 from tests.sim.conftest import SPEC_HEAD, HoldController, scene_spec
 from tests.sim.test_loop import PythonSide
 
@@ -36,8 +35,10 @@ TIMEOUT = 120
 
 
 def _synthetic_log(rows: int, value: float, spec: str = "previous") -> SimLog:
-    return SimLog({"t": np.arange(rows) * 0.002, "q": np.full((rows, 7), value)},
-                  {"spec": spec, "joint_names": [f"j{i}" for i in range(7)], "value": value})
+    return SimLog(
+        {"t": np.arange(rows) * 0.002, "q": np.full((rows, 7), value)},
+        {"spec": spec, "joint_names": [f"j{i}" for i in range(7)], "value": value},
+    )
 
 
 def _csv_rows(path: Path) -> int:
@@ -64,7 +65,10 @@ def test_kill_9_while_a_log_is_written_leaves_the_previous_log(tmp_path):
     try:
         assert proc.stdout.readline().strip() == "writing"
         deadline = time.monotonic() + TIMEOUT
-        while not (out / f".{LOG_CSV}.{proc.pid}.tmp").exists() or (out / f".{LOG_CSV}.{proc.pid}.tmp").stat().st_size < 1 << 20:
+        while (
+            not (out / f".{LOG_CSV}.{proc.pid}.tmp").exists()
+            or (out / f".{LOG_CSV}.{proc.pid}.tmp").stat().st_size < 1 << 20
+        ):
             assert proc.poll() is None and time.monotonic() < deadline, "the writer ended before it was killed"
             time.sleep(0.02)
         proc.send_signal(signal.SIGKILL)
@@ -85,7 +89,10 @@ def test_ctrl_c_writes_the_partial_log_marked(tmp_path):
     _synthetic_log(1000, 1.0).save(out)  # ... and its log
     proc = subprocess.Popen(
         [sys.executable, "-m", "taskdsl", "sim", str(TABLE2), "--duration", "600", "--out", str(out), "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
     )
     try:
         deadline = time.monotonic() + TIMEOUT
@@ -122,7 +129,9 @@ def test_streamed_log_equals_the_log_kept_in_memory(tmp_path):
     streamed = simulate(spec, controller, robot, duration=duration, out_dir=tmp_path / "out", progress=False).log
     in_memory = simulate(spec, controller, robot, duration=duration, progress=False).log
     # The controller called back through Python: its answers are recorded by step number.
-    called_back = simulate(spec, PythonSide(controller), robot, duration=duration, out_dir=tmp_path / "back", progress=False).log
+    called_back = simulate(
+        spec, PythonSide(controller), robot, duration=duration, out_dir=tmp_path / "back", progress=False
+    ).log
     assert len(streamed) == len(in_memory) == len(called_back) == round(duration * 500)
     assert list(streamed.arrays) == list(in_memory.arrays) == list(called_back.arrays)
     for key, value in in_memory.arrays.items():
@@ -145,13 +154,31 @@ def test_a_duration_whose_log_cannot_fit_is_refused_located(robot, tmp_path):
     with pytest.raises(SpecError) as memory:
         simulate(spec, HoldController(), robot, progress=False)
     message = str(memory.value)
-    assert message.startswith(f"scene_test.yaml:{line}:") and "kept in memory" in message and "give an output folder" in message
+    assert (
+        message.startswith(f"scene_test.yaml:{line}:")
+        and "kept in memory" in message
+        and "give an output folder" in message
+    )
 
 
 def test_the_command_line_refuses_an_impossible_duration(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "taskdsl", "sim", str(TABLE2), "--duration", "1e9", "--out", str(tmp_path), "--no-progress"],
-        capture_output=True, text=True, cwd=ROOT, timeout=TIMEOUT,
+        [
+            sys.executable,
+            "-m",
+            "taskdsl",
+            "sim",
+            str(TABLE2),
+            "--duration",
+            "1e9",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=TIMEOUT,
     )
     assert result.returncode == SpecError.exit_code == 2
     assert result.stderr.startswith("--duration: a 1e+09 s run needs up to ") and "Traceback" not in result.stderr

@@ -12,7 +12,6 @@ import pytest
 from taskdsl import pipeline
 from taskdsl.model import load_robot
 from taskdsl.sim.run import simulate
-
 from tests.sim.conftest import HoldController, scene_spec
 
 SPEC = Path(__file__).resolve().parents[2] / "specs" / "table3_cup_holding.yaml"

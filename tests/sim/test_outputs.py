@@ -13,7 +13,6 @@ from taskdsl.sim.log import SimLog
 from taskdsl.sim.progress import Progress
 from taskdsl.sim.run import simulate
 from taskdsl.sim.summary import entered_at, format_summary, limit_rows
-
 from tests.sim.conftest import Q_FRONT, HoldController, scene_spec
 
 INITIAL = "initial: [" + ", ".join(repr(float(v)) for v in Q_FRONT) + "]\n"
@@ -37,7 +36,18 @@ def test_log_roundtrip_and_csv(short_run):
     lines = (out / "log.csv").read_text().splitlines()
     header = lines[0].split(",")
     assert len(lines) == 1 + len(result.log)
-    for column in ("t", "q_v[joint7]", "qdot_v[joint1]", "tau[joint3]", "wrench_measured[fx]", "wrench_estimate[tz]", "tool_position[z]", "status", "task/hold/value[0]", "slack/0[0]"):
+    for column in (
+        "t",
+        "q_v[joint7]",
+        "qdot_v[joint1]",
+        "tau[joint3]",
+        "wrench_measured[fx]",
+        "wrench_estimate[tz]",
+        "tool_position[z]",
+        "status",
+        "task/hold/value[0]",
+        "slack/0[0]",
+    ):
         assert column in header, column
     row = np.array(lines[-1].split(","), dtype=float)
     assert row[header.index("t")] == pytest.approx(result.log.t[-1])
@@ -46,7 +56,14 @@ def test_log_roundtrip_and_csv(short_run):
 def test_summary_table(short_run):
     text = format_summary(short_run[0].log)
     assert text.startswith("scene_test: 0.500 s simulated (completed)")
-    for piece in ("task", "hold", "entered bounds at", "velocity qdot_v [rad/s]", "static torque K(q_v - q) [Nm]", "controller status: ok"):
+    for piece in (
+        "task",
+        "hold",
+        "entered bounds at",
+        "velocity qdot_v [rad/s]",
+        "static torque K(q_v - q) [Nm]",
+        "controller status: ok",
+    ):
         assert piece in text, piece
 
 
@@ -64,13 +81,22 @@ def test_entered_at_and_violations():
         {
             "rate": 500.0,
             "joint_names": ["a", "b"],
-            "limits": {"position_lower": [-1, -1], "position_upper": [1, 1], "velocity": [0.4, 0.4], "acceleration": [100, 100], "torque": [2.5, 5]},
+            "limits": {
+                "position_lower": [-1, -1],
+                "position_upper": [1, 1],
+                "velocity": [0.4, 0.4],
+                "acceleration": [100, 100],
+                "torque": [2.5, 5],
+            },
         },
     )
     rows = {r.name: r for r in limit_rows(log)}
     assert rows["velocity qdot_v"].max_violation == pytest.approx(0.1) and rows["velocity qdot_v"].worst_joint == "b"
     assert rows["acceleration of q_v"].max_violation == pytest.approx(150.0)
-    assert rows["static torque K(q_v - q)"].max_violation == pytest.approx(0.5) and rows["static torque K(q_v - q)"].worst_joint == "a"
+    assert (
+        rows["static torque K(q_v - q)"].max_violation == pytest.approx(0.5)
+        and rows["static torque K(q_v - q)"].worst_joint == "a"
+    )
     assert rows["position q_v"].max_violation == 0.0
 
 

@@ -12,7 +12,6 @@ from taskdsl.errors import SpecError
 from taskdsl.model import load_robot
 from taskdsl.sim.scene import TOOL_SITE, build_scene, initial_configuration
 from taskdsl.spec.types import RobotSpec, SceneSpec, Spec, ToolSpec
-
 from tests.sim.conftest import Q_FRONT, scene_spec
 
 
@@ -103,7 +102,11 @@ def _error(make_spec, robot, rate=500.0) -> str:
 @pytest.mark.parametrize(
     ("scene_yaml", "line", "expected"),
     [
-        ("tool: {frame: flange, type: sphere, size: 0.02}\n", 8, "unknown tool frame 'flange'; available: base_link, link1"),
+        (
+            "tool: {frame: flange, type: sphere, size: 0.02}\n",
+            8,
+            "unknown tool frame 'flange'; available: base_link, link1",
+        ),
         (
             "disturbances:\n  - {body: hand, force: [1 N, 0, 0], start: 0 s, end: 1 s}\n",
             9,
@@ -114,9 +117,21 @@ def _error(make_spec, robot, rate=500.0) -> str:
             9,
             "obstacle name 'link3' is taken",
         ),
-        ("obstacles:\n  - {name: wall, type: box, position: [1, 0, 0], size: [0.1, -0.1, 0.1]}\n", 9, "half extents must be > 0"),
-        ("obstacles:\n  - {name: wall, type: plane, normal: [0, 0, 0]}\n", 9, "plane normal must not be the zero vector"),
-        ("timestep: 0.3 ms\n", 8, "is not a whole number of physics steps of 0.3 ms; choose a timestep that divides it, e.g. 1 ms, 0.5 ms, 0.4 ms"),
+        (
+            "obstacles:\n  - {name: wall, type: box, position: [1, 0, 0], size: [0.1, -0.1, 0.1]}\n",
+            9,
+            "half extents must be > 0",
+        ),
+        (
+            "obstacles:\n  - {name: wall, type: plane, normal: [0, 0, 0]}\n",
+            9,
+            "plane normal must not be the zero vector",
+        ),
+        (
+            "timestep: 0.3 ms\n",
+            8,
+            "is not a whole number of physics steps of 0.3 ms; choose a timestep that divides it, e.g. 1 ms, 0.5 ms, 0.4 ms",
+        ),
     ],
 )
 def test_scene_errors_are_located(robot, scene_yaml, line, expected):

@@ -11,7 +11,6 @@ from taskdsl.model import load_robot
 from taskdsl.resources import robots_dir
 from taskdsl.sim.scene import build_scene
 from taskdsl.spec import SceneSpec, Spec, TaskSpec, load_spec
-
 from tests.sim.conftest import scene_spec
 
 # scene_spec puts the scene's first key on line 8, column 3.
@@ -36,22 +35,35 @@ def test_validate_refuses_what_sim_refuses_located(scene_yaml, where, expected, 
 
 
 def test_validate_checks_the_scene_of_a_python_spec():
-    spec = Spec(name="py", tasks=(TaskSpec("hold", "joint_position", target="initial"),), scene=SceneSpec(initial=(0.0, 0.1, 0.2)))
+    spec = Spec(
+        name="py",
+        tasks=(TaskSpec("hold", "joint_position", target="initial"),),
+        scene=SceneSpec(initial=(0.0, 0.1, 0.2)),
+    )
     with pytest.raises(SpecError, match="scene.initial has 3 values; the robot has 7 joints"):
         pipeline.validate(spec)
 
 
 def test_a_good_scene_and_no_scene_validate():
-    assert "ok" in pipeline.validate(scene_spec("initial: [0, 10 deg, 0, -60 deg, 0, 30 deg, 0]\nduration: 1 s\n")).summary()
-    assert "ok" in pipeline.validate(Spec(name="plain", tasks=(TaskSpec("hold", "joint_position", target=0.0),))).summary()
+    assert (
+        "ok"
+        in pipeline.validate(scene_spec("initial: [0, 10 deg, 0, -60 deg, 0, 30 deg, 0]\nduration: 1 s\n")).summary()
+    )
+    assert (
+        "ok" in pipeline.validate(Spec(name="plain", tasks=(TaskSpec("hold", "joint_position", target=0.0),))).summary()
+    )
 
 
 def test_mujoco_errors_about_the_robot_file_are_located_at_the_robot(tmp_path):
     """A mesh that Pinocchio never opens but MuJoCo does: the error points at `robot:`, not `scene:`."""
-    text = (robots_dir() / "lwr4.urdf").read_text().replace(
-        '<geometry><cylinder radius="0.04" length="0.078"/></geometry>\n    </visual>',
-        '<geometry><mesh filename="missing_hand.stl"/></geometry>\n    </visual>',
-        1,
+    text = (
+        (robots_dir() / "lwr4.urdf")
+        .read_text()
+        .replace(
+            '<geometry><cylinder radius="0.04" length="0.078"/></geometry>\n    </visual>',
+            '<geometry><mesh filename="missing_hand.stl"/></geometry>\n    </visual>',
+            1,
+        )
     )
     assert "missing_hand.stl" in text
     (tmp_path / "arm.urdf").write_text(text)
@@ -69,8 +81,11 @@ def test_mujoco_errors_about_the_robot_file_are_located_at_the_robot(tmp_path):
 
 
 def test_validate_reports_scene_and_task_problems_together():
-    spec = Spec(name="both", tasks=(TaskSpec("reach", "position", frame="hand", target=(0.5, 0.0, 0.5)),),
-                scene=SceneSpec(initial=(0.0, 0.1, 0.2)))
+    spec = Spec(
+        name="both",
+        tasks=(TaskSpec("reach", "position", frame="hand", target=(0.5, 0.0, 0.5)),),
+        scene=SceneSpec(initial=(0.0, 0.1, 0.2)),
+    )
     with pytest.raises(SpecError) as caught:
         pipeline.validate(spec)
     text = str(caught.value)

@@ -83,7 +83,10 @@ def test_spec_file_that_is_a_fifo_is_refused_without_waiting(fifo: Path) -> None
 
 def test_cli_validate_refuses_a_device_without_traceback() -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "taskdsl", "validate", "/dev/zero"], capture_output=True, text=True, timeout=CHILD_TIMEOUT
+        [sys.executable, "-m", "taskdsl", "validate", "/dev/zero"],
+        capture_output=True,
+        text=True,
+        timeout=CHILD_TIMEOUT,
     )
     assert result.returncode != 0
     assert "Traceback" not in result.stderr
@@ -140,7 +143,9 @@ def test_robot_file_that_is_a_directory_says_so(tmp_path: Path) -> None:
     with pytest.raises(SpecError) as info:
         load_robot(RobotSpec(builtin=None, urdf="robot.urdf", loc=LOC), tmp_path)
     message = str(info.value)
-    assert message.startswith(f"specs/x.yaml:3:8: cannot read robot file '{tmp_path / 'robot.urdf'}': it is a directory")
+    assert message.startswith(
+        f"specs/x.yaml:3:8: cannot read robot file '{tmp_path / 'robot.urdf'}': it is a directory"
+    )
     assert "not found" not in message
 
 

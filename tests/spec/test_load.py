@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from spec_fixtures import SPECS_DIR
 
 from taskdsl.errors import Location, SpecError
 from taskdsl.spec import (
@@ -17,8 +18,6 @@ from taskdsl.spec import (
     load_spec,
     loads_spec,
 )
-
-from spec_fixtures import SPECS_DIR
 
 
 def test_table2_point_to_point_matches_the_paper():
@@ -34,7 +33,13 @@ def test_table2_point_to_point_matches_the_paper():
     assert spec.limits.torque == (15.0,)
     force, orientation, reach, posture = spec.tasks
     assert (force.type, force.frame, force.subspace, force.min, force.max, force.gain, force.priority) == (
-        "wrench", "tool", ("fx",), (5.0,), (10.0,), 100.0, 1,
+        "wrench",
+        "tool",
+        ("fx",),
+        (5.0,),
+        (10.0,),
+        100.0,
+        1,
     )
     assert orientation.target == "initial" and orientation.min is None and orientation.priority == 2
     assert reach.target == (0.8, 0.0, 0.3) and reach.gain == 3.0
@@ -119,7 +124,9 @@ def test_explicit_orthonormal_subspace_and_gain_matrix():
 
 
 def test_joint_tasks_accept_any_joint_names():
-    text = "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, subspace: [joint2, elbow], target: [0, 1]}\n"
+    text = (
+        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, subspace: [joint2, elbow], target: [0, 1]}\n"
+    )
     assert loads_spec(text).tasks[0].subspace == ("joint2", "elbow")
 
 
@@ -127,7 +134,9 @@ def test_urdf_robot_relative_to_the_spec_file(tmp_path):
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "arm.urdf").write_text("<robot name='arm'/>")
     path = tmp_path / "spec.yaml"
-    path.write_text("taskdsl: 1\nname: t\nrobot: {urdf: robots/arm.urdf}\ntasks:\n  - {name: a, type: joint_position, target: 0}\n")
+    path.write_text(
+        "taskdsl: 1\nname: t\nrobot: {urdf: robots/arm.urdf}\ntasks:\n  - {name: a, type: joint_position, target: 0}\n"
+    )
     spec = load_spec(path)
     assert spec.robot == RobotSpec(builtin=None, urdf="robots/arm.urdf")
     assert spec.base_dir == str(tmp_path)

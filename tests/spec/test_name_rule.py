@@ -24,9 +24,42 @@ from taskdsl.spec import Spec, TaskSpec, check_spec, loads_spec
 from taskdsl.spec.check import IDENTIFIER, IDENTIFIER_RULE
 
 C_IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum", "extern",
-              "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return", "short", "signed",
-              "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void", "volatile", "while"}
+C_KEYWORDS = {
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+}
 
 # Names the rule accepts, with underscores (leading, trailing, doubled) drawn often.
 NAMES = st.one_of(
@@ -36,7 +69,10 @@ NAMES = st.one_of(
 
 
 def spec_text(name: str, task_names: list[str]) -> str:
-    tasks = "".join(f"  - {{name: {t}, priority: {i + 1}, type: joint_position, target: 0.1, gain: 1}}\n" for i, t in enumerate(task_names))
+    tasks = "".join(
+        f"  - {{name: {t}, priority: {i + 1}, type: joint_position, target: 0.1, gain: 1}}\n"
+        for i, t in enumerate(task_names)
+    )
     return f"taskdsl: 1\nname: {name}\ntasks:\n{tasks}"
 
 
@@ -49,7 +85,9 @@ def spec_text(name: str, task_names: list[str]) -> str:
 @example("int")
 def test_every_accepted_name_maps_to_a_c_identifier_and_casadi_function_name(name):
     prefix = c_prefix(name)
-    assert C_IDENTIFIER.fullmatch(prefix) and prefix not in C_KEYWORDS and "__" not in prefix and not prefix.endswith("_")
+    assert (
+        C_IDENTIFIER.fullmatch(prefix) and prefix not in C_KEYWORDS and "__" not in prefix and not prefix.endswith("_")
+    )
     x = ca.SX.sym("x")
     for suffix in ("_problem", "_initial"):  # the functions emit gives CasADi
         assert ca.Function(prefix + suffix, [x], [2 * x]).name() == prefix + suffix
@@ -91,8 +129,10 @@ def test_the_loader_refuses_names_outside_the_rule_located_and_naming_it(bad):
 
 @pytest.mark.parametrize("bad", ["x\n", "reach\n", "a b", "_x\n"])
 def test_python_specs_get_the_same_rule(bad):
-    for spec in (Spec(name=bad, tasks=(TaskSpec("a", "joint_position", target=0),)),
-                 Spec(name="ok", tasks=(TaskSpec(bad, "joint_position", target=0),))):
+    for spec in (
+        Spec(name=bad, tasks=(TaskSpec("a", "joint_position", target=0),)),
+        Spec(name="ok", tasks=(TaskSpec(bad, "joint_position", target=0),)),
+    ):
         with pytest.raises(SpecError, match="must be " + re.escape(IDENTIFIER_RULE)):
             check_spec(spec)
         with pytest.raises(SpecError, match="must be " + re.escape(IDENTIFIER_RULE)):
@@ -101,5 +141,7 @@ def test_python_specs_get_the_same_rule(bad):
 
 def test_obstacle_names_and_priority_chains_follow_the_rule_too():
     with pytest.raises(SpecError, match="obstacle name must be " + re.escape(IDENTIFIER_RULE)):
-        loads_spec('taskdsl: 1\nname: s\ntasks:\n  - {name: a, type: joint_position, target: 0}\n'
-                   'scene:\n  obstacles:\n    - {name: "wall\\n", type: box}\n')
+        loads_spec(
+            "taskdsl: 1\nname: s\ntasks:\n  - {name: a, type: joint_position, target: 0}\n"
+            'scene:\n  obstacles:\n    - {name: "wall\\n", type: box}\n'
+        )

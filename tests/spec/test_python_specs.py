@@ -28,7 +28,10 @@ WRONG_KINDS = [
     (lambda: posture(priority="2"), "TaskSpec 'posture': priority must be an integer, got '2' (str)"),
     (lambda: posture(name=3), "TaskSpec: name must be a string, got 3 (int)"),
     (lambda: posture(frame=["tool"]), "TaskSpec 'posture': frame must be a string or None"),
-    (lambda: posture(target="zero"), "TaskSpec 'posture': target must be 'initial', a number or a list of numbers or None, got 'zero'"),
+    (
+        lambda: posture(target="zero"),
+        "TaskSpec 'posture': target must be 'initial', a number or a list of numbers or None, got 'zero'",
+    ),
     (lambda: posture(target=None, min=[0, "1"]), "TaskSpec 'posture': min must be a number or a list of numbers"),
     (lambda: posture(gain={"x": 1}), "TaskSpec 'posture': gain must be a number, a list of numbers or a matrix"),
     (lambda: posture(weight="heavy"), "TaskSpec 'posture': weight must be a number, got 'heavy' (str)"),
@@ -84,11 +87,14 @@ def test_priority_string_in_a_python_spec_no_longer_reaches_the_pipeline_as_a_ty
         pipeline.validate(Spec(name="s", tasks=(posture(priority="2"), posture(name="other", priority=1))))
 
 
-@pytest.mark.parametrize("task, message", [
-    (posture(priority=1.5), "priority of task 'posture' must be a positive integer, got 1.5"),
-    (posture(gain=1e300), "gain of task 'posture' (1e+300 1/s) is too high for the control rate"),
-    (TaskSpec("reach", "position", target=(0.5, 0.0, 0.5)), "position task 'reach' needs 'frame'"),
-])
+@pytest.mark.parametrize(
+    "task, message",
+    [
+        (posture(priority=1.5), "priority of task 'posture' must be a positive integer, got 1.5"),
+        (posture(gain=1e300), "gain of task 'posture' (1e+300 1/s) is too high for the control rate"),
+        (TaskSpec("reach", "position", target=(0.5, 0.0, 0.5)), "position task 'reach' needs 'frame'"),
+    ],
+)
 def test_pipeline_checks_python_specs_as_the_loader_checks_yaml(task, message):
     """The values too: what the loader refuses in YAML, validate and compile refuse in Python."""
     spec = Spec(name="s", tasks=(task,))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from spec_fixtures import SHIPPED_SPECS, SPECS_DIR
 
 from taskdsl.errors import TaskdslError
 from taskdsl.spec import (
@@ -21,8 +22,6 @@ from taskdsl.spec import (
     load_spec,
     loads_spec,
 )
-
-from spec_fixtures import SHIPPED_SPECS, SPECS_DIR
 
 DEG = math.pi / 180
 
@@ -48,9 +47,7 @@ def table2_in_python(scene: SceneSpec) -> Spec:
         name="table2_point_to_point",
         robot=RobotSpec(builtin="lwr4"),
         controller=ControllerSpec(rate=500, stiffness=200, regularization=0.01, strategy="cascade"),
-        limits=LimitsSpec(
-            position=(-120 * DEG, 120 * DEG), velocity=20 * DEG, acceleration=1000 * DEG, torque=15
-        ),
+        limits=LimitsSpec(position=(-120 * DEG, 120 * DEG), velocity=20 * DEG, acceleration=1000 * DEG, torque=15),
         tasks=[
             TaskSpec("contact_force", "wrench", priority=1, frame="tool", subspace=["fx"], min=5, max=10, gain=100),
             TaskSpec("keep_orientation", "orientation", priority=2, frame="tool", target="initial", gain=3),
@@ -93,16 +90,40 @@ def test_every_field_round_trips():
     spec = Spec(
         name="everything",
         robot=RobotSpec(builtin="lwr4"),
-        controller=ControllerSpec(rate=1000, stiffness=(100, 200, 300, 400, 500, 600, 700), regularization=0,
-                                  strategy="hqp", solver="daqp"),
+        controller=ControllerSpec(
+            rate=1000, stiffness=(100, 200, 300, 400, 500, 600, 700), regularization=0, strategy="hqp", solver="daqp"
+        ),
         limits=LimitsSpec(position=((-1.0,) * 7, tuple(float(i) for i in range(1, 8))), torque=(1, 2, 3, 4, 5, 6, 7)),
         tasks=(
-            TaskSpec("a", "pose", priority=1, frame="tool", subspace=("x", "rz"), target=(0.1, 0.0, 0.0, 0.0, 0.0, 0.2), gain=(1.0,)),
-            TaskSpec("b", "position", priority=2, frame="link4", subspace=((0.6, 0.8, 0.0),), max=(0.3,),
-                     gain=((4.0,),), weight=0.25),
+            TaskSpec(
+                "a",
+                "pose",
+                priority=1,
+                frame="tool",
+                subspace=("x", "rz"),
+                target=(0.1, 0.0, 0.0, 0.0, 0.0, 0.2),
+                gain=(1.0,),
+            ),
+            TaskSpec(
+                "b",
+                "position",
+                priority=2,
+                frame="link4",
+                subspace=((0.6, 0.8, 0.0),),
+                max=(0.3,),
+                gain=((4.0,),),
+                weight=0.25,
+            ),
             TaskSpec("c", "expression", priority=2, expr="position(tool).z - position(link4).z", min=0.05),
-            TaskSpec("d", "joint_position", priority=3, subspace=("joint1", "joint3"), min=(-1, -2), max=(1, 2),
-                     gain=((1, 0.5), (0.5, 2))),
+            TaskSpec(
+                "d",
+                "joint_position",
+                priority=3,
+                subspace=("joint1", "joint3"),
+                min=(-1, -2),
+                max=(1, 2),
+                gain=((1, 0.5), (0.5, 2)),
+            ),
             TaskSpec("e", "wrench", priority=4, frame="tool", target=(1, 2, 3, 0.1, 0.2, 0.3), gain=(1, 2, 3, 4, 5, 6)),
             TaskSpec("f", "joint_torque", priority=5, target=1e-7, gain=1 / 3),
         ),
@@ -140,4 +161,3 @@ def test_python_callable_expression_cannot_be_dumped():
     spec = Spec(name="t", tasks=(TaskSpec("h", "expression", expr=lambda q: q["position(tool)"][2], min=0.1),))
     with pytest.raises(TaskdslError, match="formula string"):
         dump_spec(spec)
-

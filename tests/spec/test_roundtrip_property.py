@@ -6,9 +6,9 @@ import pytest
 
 from taskdsl.spec import ControllerSpec, SceneSpec, Spec, TaskSpec, dump_spec, loads_spec
 
-
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import given, settings, strategies as st  # noqa: E402 - after the optional import
+from hypothesis import given, settings  # noqa: E402 - after the optional import
+from hypothesis import strategies as st
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 non_negative = st.floats(min_value=0, max_value=1e6, allow_nan=False)
@@ -45,8 +45,12 @@ def specs(draw) -> Spec:
         name="generated",
         tasks=tuple(draw(tasks(index)) for index in range(count)),
         controller=ControllerSpec(rate=draw(st.floats(1, 1e4)), regularization=draw(non_negative)),
-        scene=draw(st.none() | st.builds(SceneSpec, initial=st.lists(finite, min_size=1, max_size=7).map(tuple),
-                                         duration=st.floats(1e-3, 1e3))),
+        scene=draw(
+            st.none()
+            | st.builds(
+                SceneSpec, initial=st.lists(finite, min_size=1, max_size=7).map(tuple), duration=st.floats(1e-3, 1e3)
+            )
+        ),
     )
 
 

@@ -8,11 +8,10 @@ import sys
 
 import pytest
 import yaml
+from spec_fixtures import SHIPPED_SPECS
 
 from taskdsl.spec import json_schema
 from taskdsl.spec.keys import KEYS
-
-from spec_fixtures import SHIPPED_SPECS
 
 
 def walk_objects(schema):
@@ -63,7 +62,12 @@ def test_shipped_spec_validates_against_schema(path):
         {"taskdsl": 1, "name": "t", "tasks": [{"name": "a", "type": "position", "target": 0}]},
         {"taskdsl": 1, "name": "t", "tasks": [{"name": "a", "type": "joint_position", "traget": 0}]},
         {"taskdsl": 2, "name": "t", "tasks": [{"name": "a", "type": "joint_position", "target": 0}]},
-        {"taskdsl": 1, "name": "t", "limits": {"torque": "15 N"}, "tasks": [{"name": "a", "type": "joint_torque", "target": 0}]},
+        {
+            "taskdsl": 1,
+            "name": "t",
+            "limits": {"torque": "15 N"},
+            "tasks": [{"name": "a", "type": "joint_torque", "target": 0}],
+        },
     ],
     ids=["angle_for_position", "missing_frame", "unknown_key", "bad_version", "force_for_torque"],
 )

@@ -18,7 +18,14 @@ TASKS = [
     TaskSpec("pose", "pose", priority=2, frame="link5", min=(-1.0,) * 6, max=(1.0,) * 6, gain=1.0),
     TaskSpec("push", "wrench", priority=3, frame="tool", min=(-1.0,) * 6, max=(1.0,) * 6, gain=1.0),
     TaskSpec("height", "expression", priority=3, expr="position(tool).z - position(link4).z", min=(0.1,), gain=1.0),
-    TaskSpec("spread", "expression", priority=4, expr="norm(position(tool) - position(link2)) * 2 + sin(joint3) ^ 2", max=(2.0,), gain=1.0),
+    TaskSpec(
+        "spread",
+        "expression",
+        priority=4,
+        expr="norm(position(tool) - position(link2)) * 2 + sin(joint3) ^ 2",
+        max=(2.0,),
+        gain=1.0,
+    ),
 ]
 
 
@@ -47,7 +54,9 @@ def test_jacobians_match_finite_differences_except_rotation_rows(lowered):
         for j in range(hierarchy.n):
             step = np.zeros(hierarchy.n)
             step[j] = h
-            numeric[:, j] = (_value_and_jacobian(hierarchy, q, q_v + step)[0] - _value_and_jacobian(hierarchy, q, q_v - step)[0]) / (2 * h)
+            numeric[:, j] = (
+                _value_and_jacobian(hierarchy, q, q_v + step)[0] - _value_and_jacobian(hierarchy, q, q_v - step)[0]
+            ) / (2 * h)
         rows = [r for r in range(hierarchy.rows) if r not in rotation_rows]
         np.testing.assert_allclose(jacobian[rows], numeric[rows], atol=2e-6, rtol=1e-6)
 
@@ -64,8 +73,8 @@ def test_orientation_rows_use_the_angular_jacobian_which_is_exact_at_the_referen
     pin.framesForwardKinematics(robot.model, data, q)
     frame = robot.model.getFrameId("link5")
     angular = pin.getFrameJacobian(robot.model, data, frame, pin.LOCAL_WORLD_ALIGNED)[3:]
-    np.testing.assert_allclose(jacobian[pose.offset + 3: pose.offset + 6], angular, atol=1e-12)
-    np.testing.assert_allclose(sigma[pose.offset + 3: pose.offset + 6], pin.log3(data.oMf[frame].rotation), atol=1e-9)
+    np.testing.assert_allclose(jacobian[pose.offset + 3 : pose.offset + 6], angular, atol=1e-12)
+    np.testing.assert_allclose(sigma[pose.offset + 3 : pose.offset + 6], pin.log3(data.oMf[frame].rotation), atol=1e-9)
 
 
 def test_wrench_is_the_damped_pseudo_inverse_of_the_transposed_jacobian(lowered):
@@ -79,7 +88,7 @@ def test_wrench_is_the_damped_pseudo_inverse_of_the_transposed_jacobian(lowered)
     J = pin.computeFrameJacobian(robot.model, data, q, robot.model.getFrameId("tool"), pin.LOCAL_WORLD_ALIGNED)
     tau = 200.0 * (q_v - q)
     h = np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), J @ tau)
-    np.testing.assert_allclose(sigma[wrench.offset: wrench.offset + 6], h, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(sigma[wrench.offset : wrench.offset + 6], h, rtol=1e-9, atol=1e-9)
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-12, 1e-5, 0.3, 2.0, 3.1])
