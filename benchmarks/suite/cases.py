@@ -160,33 +160,22 @@ def case_compiled_python(settings: Settings) -> dict:
         if i < count:
             qdot[k] = result.qdot_v
 
-    # The bare ctypes call of the bound step (its one-pointer entry, inputs already in the
-    # controller's buffers): the floor of any ctypes binding.
-    call = controller._call_once  # noqa: SLF001 - measuring the binding
-    raw = np.empty(settings.python_calls)
-    for i in range(settings.python_calls):
-        q, q_v, qdp, p = rows[i % count]
-        controller._q[:] = q  # noqa: SLF001
-        controller._q_v[:] = q_v  # noqa: SLF001
-        controller._p_once[:] = p  # noqa: SLF001
-        controller._qdot[:] = qdp  # noqa: SLF001
-        t0 = perf()
-        call()
-        raw[i] = perf() - t0
-    # Its parts: copying the inputs into the controller's buffers, and the result's copy.
-    from taskdsl.runtime.controller import StepResult
-
+    # The bare ctypes call of the bound step (its one-pointer entry, inputs copied into the
+    # controller's buffers outside the timing): the floor of any ctypes binding.
+    order = np.arange(settings.python_calls) % count
+    raw = controller.time_steps(states.q[order], states.q_v[order], states.qdot_prev[order], states.p[order])
+    # Its parts: copying the inputs into buffers of the controller's own (n doubles each, and
+    # the parameter vector), and the result's copy.
+    buffers = [np.zeros_like(part) for part in rows[0]]
     convert = np.empty(settings.python_calls)
     result_copy = np.empty(settings.python_calls)
     for i in range(settings.python_calls):
-        q, q_v, qdp, p = rows[i % count]
+        parts = rows[i % count]
         t0 = perf()
-        controller._q[:] = q  # noqa: SLF001
-        controller._q_v[:] = q_v  # noqa: SLF001
-        controller._p[:] = p  # noqa: SLF001
-        controller._qdot[:] = qdp  # noqa: SLF001
+        for buffer, part in zip(buffers, parts, strict=True):
+            buffer[:] = part
         t1 = perf()
-        StepResult(controller.output_layout, controller._out_words.copy()).qdot_v  # noqa: SLF001
+        controller.last_result().qdot_v
         t2 = perf()
         convert[i], result_copy[i] = t1 - t0, t2 - t1
     # Along a simulated run: the states in their order, the controller's own qdot_prev and

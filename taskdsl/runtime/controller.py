@@ -7,6 +7,7 @@ import ctypes
 import functools
 import json
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -71,7 +72,7 @@ def _load_library(folder: Path, manifest: dict) -> ctypes.CDLL:
 
 def _output_struct(n: int, rows: int, levels: int) -> type[ctypes.Structure]:
     rows, levels = max(rows, 1), max(levels, 1)
-    fields = [("qdot_v", ctypes.c_double * n)]
+    fields: list[tuple[str, type[ctypes._CData]]] = [("qdot_v", ctypes.c_double * n)]
     fields += [(name, ctypes.c_double * rows) for name in _ROW_FIELDS]
     fields += [("qdot_lower", ctypes.c_double * n), ("qdot_upper", ctypes.c_double * n)]
     fields += [("level_status", ctypes.c_int * levels), ("status", ctypes.c_int), ("iterations", ctypes.c_int)]
@@ -249,10 +250,11 @@ class Controller:
         self._out = self._output_type()
         self._out_address = ctypes.addressof(self._out)
         self._layout = self.output_layout = OutputLayout.of(m)
-        self._out_words = np.frombuffer(self._out, dtype=np.float64)  # the whole struct (a multiple of 8 bytes)
+        out_bytes = memoryview(self._out).cast("B")  # the struct as plain bytes (numpy's view of it)
+        self._out_words = np.frombuffer(out_bytes, dtype=np.float64)  # the whole struct (a multiple of 8 bytes)
         self._out_doubles = self._out_words[: self._layout.doubles]
         self._out_ints = np.frombuffer(
-            self._out, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles
+            out_bytes, dtype=np.intc, count=self._layout.levels_alloc + 2, offset=8 * self._layout.doubles
         )
         # Inputs live in fixed buffers whose addresses are bound into the call once: asking
         # numpy for an address, or ctypes converting one, costs microseconds per step.
@@ -329,15 +331,40 @@ class Controller:
         self._initial(q0.ctypes.data_as(_DOUBLE_P), out.ctypes.data_as(_DOUBLE_P))
         return out
 
+    def _parameter_entry(self, name: str) -> dict:
+        """The manifest's entry of the runtime parameter ``name`` (its YAML path)."""
+        if name not in self._params_by_name:
+            raise KeyError(f"unknown parameter '{name}'; available: {', '.join(self._params_by_name)}")
+        return self._params_by_name[name]
+
     def parameter(self, name: str) -> np.ndarray:
-        p = self._params_by_name[name]
+        """The current value of the runtime parameter ``name`` (its manifest name, e.g.
+        ``tasks.reach.max``), shaped as the manifest says; a view into :attr:`params`.
+
+        Raises:
+            KeyError: no parameter of that name; the message lists the available ones.
+        """
+        p = self._parameter_entry(name)
         block = self.params[p["offset"] : p["offset"] + p["shape"][0] * p["shape"][1]]
         return block.reshape(p["shape"], order="F")
 
     def set_parameter(self, name: str, value) -> None:
-        if name not in self._params_by_name:
-            raise KeyError(f"unknown parameter '{name}'; available: {', '.join(self._params_by_name)}")
-        p = self._params_by_name[name]
+        """Set the runtime parameter ``name`` (its manifest name) for the following steps.
+
+        Safe on a live controller: it waits for no call, and refuses (ConcurrentUseError)
+        while another thread is inside one, so a step never sees half a parameter.
+
+        Args:
+            name: the parameter's manifest name (:attr:`parameter_names`).
+            value: a scalar (broadcast), or values of the parameter's size or shape
+                (matrices in their natural shape; the vector is column-major).
+
+        Raises:
+            KeyError: no parameter of that name; the message lists the available ones.
+            ValueError: values of another shape, or not real numbers.
+            ConcurrentUseError: another thread is inside a call of this controller.
+        """
+        p = self._parameter_entry(name)
         size = p["shape"][0] * p["shape"][1]
         shape = tuple(p["shape"])
         value = np.asarray(value)
@@ -395,8 +422,11 @@ class Controller:
     @property
     def native(self) -> NativeStep:
         """The C entry point and buffers, for a caller that loops in C (the simulation)."""
+        function = ctypes.cast(self._step, ctypes.c_void_p).value
+        if not function:
+            raise TaskdslError(f"{self.folder}: the library's step function has no address")
         return NativeStep(
-            function=ctypes.cast(self._step, ctypes.c_void_p).value,
+            function=function,
             workspace=self._workspace,
             qdot_prev=self._qdot.ctypes.data,
             params=self._p.ctypes.data,
@@ -405,6 +435,59 @@ class Controller:
             ints=self._out_ints.size,
             ints_offset=8 * self._layout.doubles,
         )
+
+    def last_result(self) -> StepResult:
+        """The output of the last call (``step`` or :meth:`time_steps`), as a copy."""
+        return StepResult(self._layout, self._out_words.copy())
+
+    def time_steps(self, q, q_v, qdot_prev=None, params=None) -> np.ndarray:
+        """Times the bare compiled step once per row of inputs: nanoseconds per call, shape (N,).
+
+        Per row k the inputs are copied into the controller's input buffers outside the
+        timing, then the generated ``<prefix>_step_call`` (its arguments bound once) is timed
+        alone: the floor of :meth:`step`, which adds the argument checks and the result's
+        copy. The time includes the ctypes call itself (under 1 us). The rows run in order,
+        so the C workspace (warm starts, a scheduled strategy's clock) evolves as in a run;
+        afterwards :attr:`qdot_prev` holds the last row's qdot_v and :meth:`last_result` its
+        output.
+
+        Args:
+            q, q_v: measured joint positions and virtual set points, shape (N, n).
+            qdot_prev: the previous qdot_v per row, shape (N, n); ``None``: each call starts
+                from what the previous one left (the controller's own, as in a run).
+            params: the parameter vector per row, shape (N, parameter_count); ``None``:
+                :attr:`params` for every row.
+
+        Raises:
+            ValueError: an input of another shape, or values that are not real numbers.
+            ConcurrentUseError: another thread is inside a call of this controller.
+        """
+        try:
+            rows = len(q)
+        except TypeError:  # a scalar: checked_array names the shape expected
+            rows = 0
+        joints = (rows, self.n)
+        q = checked_array(q, joints, "q", "measured joint positions (rad) per row")
+        q_v = checked_array(q_v, joints, "q_v", "virtual joint set points (rad) per row")
+        if qdot_prev is not None:
+            qdot_prev = checked_array(qdot_prev, joints, "qdot_prev", "previous joint velocities (rad/s) per row")
+        if params is not None:
+            params = checked_array(params, (rows, self._p.size), "params", "runtime parameter vectors per row")
+        call = self._call if params is None else self._call_once
+        clock = time.perf_counter_ns
+        times = np.empty(rows, dtype=np.int64)
+        with self._exclusive():
+            for k in range(rows):
+                self._q[:] = q[k]
+                self._q_v[:] = q_v[k]
+                if qdot_prev is not None:
+                    self._qdot[:] = qdot_prev[k]
+                if params is not None:
+                    self._p_once[:] = params[k]
+                start = clock()
+                call()
+                times[k] = clock() - start
+        return times
 
     def step(self, q, q_v, params=None) -> StepResult:
         """One control step from measured q and virtual q_v (params: default ``self.params``).

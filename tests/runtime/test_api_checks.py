@@ -138,3 +138,45 @@ def test_well_formed_inputs_of_any_real_type_give_the_same_step(controller):
     np.testing.assert_allclose(controller.step(q, q, params).raw[0], expected, rtol=0, atol=1e-9)
     with pytest.raises(ValueError, match=r"params"):
         controller.params = None
+
+
+def test_an_unknown_parameter_name_lists_the_available_ones(controller):
+    for call in (lambda: controller.parameter("reach.mni"), lambda: controller.set_parameter("reach.mni", 0.1)):
+        with pytest.raises(KeyError, match=r"unknown parameter 'reach\.mni'; available: .*reach\.min"):
+            call()
+
+
+def test_time_steps_runs_the_same_step_as_step_and_times_each_row(controller):
+    """The timed replay (Controller.time_steps) calls the step ``step`` calls: the same
+    outputs for the same inputs, in order, one positive time per row."""
+    rng = np.random.default_rng(3)
+    q = 0.3 + 0.05 * rng.standard_normal((5, controller.n))
+    q_v = q + 0.01 * rng.standard_normal((5, controller.n))
+    start = np.full(controller.n, 0.3)
+    controller.reset(start)
+    stepped = [controller.step(q[k], q_v[k]).raw[0].copy() for k in range(len(q))]
+    qdot_prev = np.vstack([np.zeros((1, controller.n)), [s[: controller.n] for s in stepped[:-1]]])
+    controller.reset(start)
+    times = controller.time_steps(q, q_v, qdot_prev)
+    assert times.shape == (5,) and np.all(times > 0)
+    np.testing.assert_array_equal(controller.last_result().raw[0], stepped[-1])
+    np.testing.assert_array_equal(controller.qdot_prev, stepped[-1][: controller.n])
+    params = np.tile(controller.params, (5, 1))
+    controller.reset(start)
+    controller.time_steps(q, q_v, params=params)  # qdot_prev carried from call to call, as in a run
+    np.testing.assert_array_equal(controller.last_result().raw[0], stepped[-1])
+
+
+def test_time_steps_refuses_rows_of_another_shape(controller):
+    good = np.full((3, controller.n), 0.3)
+    before = state(controller)
+    for q, q_v, qdot_prev, params in (
+        (good[:, :3], good, None, None),
+        (good, good[:2], None, None),
+        (good, good, good[:, :1], None),
+        (good, good, None, np.zeros((3, 2))),
+        (0.3, good, None, None),
+    ):
+        with pytest.raises(ValueError, match=r"shape"):
+            controller.time_steps(q, q_v, qdot_prev, params)
+    assert_unchanged(controller, before)
