@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from taskdsl import pipeline
     from taskdsl.model import load_robot
-    from taskdsl.sim.compare import median_step_time
+    from taskdsl.sim.metrics import median_step_time
     from taskdsl.sim.run import simulate
     from taskdsl.sim.scene import build_scene
 

@@ -49,8 +49,8 @@ def _cmd_compile(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from taskdsl import pipeline
+    from taskdsl.comparison import DEFAULT_OUT_ROOT, compare, parse_strategies, write_comparison
     from taskdsl.outdir import claim_folder
-    from taskdsl.sim.compare import DEFAULT_OUT_ROOT, compare, parse_strategies, write_comparison
 
     spec = pipeline.load(args.spec)
     strategies = parse_strategies(args.strategies)

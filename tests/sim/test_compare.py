@@ -12,21 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from taskdsl import comparison as compare_module
 from taskdsl.cli import main
+from taskdsl.comparison import FIGURE, TABLE_JSON, TABLE_MD, parse_strategies
 from taskdsl.errors import SimulationError, SpecError, TaskdslError
 from taskdsl.levels import STRATEGIES, Strategy
 from taskdsl.outdir import MARKER
-from taskdsl.sim import compare as compare_module
-from taskdsl.sim.compare import (
-    FIGURE,
-    TABLE_JSON,
-    TABLE_MD,
-    inside_fraction,
-    integrated_jerk,
-    parse_strategies,
-    task_error,
-)
 from taskdsl.sim.log import SimLog
+from taskdsl.sim.metrics import inside_fraction, integrated_jerk, task_error
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"
 TABLE2 = SPECS / "table2_point_to_point.yaml"
@@ -146,13 +139,15 @@ def test_unknown_strategy_is_a_clear_error(tmp_path, capsys):
     assert "unknown strategy 'qp'; available: cascade" in err
 
 
-def test_known_but_unregistered_strategy_is_not_available(tmp_path, capsys, monkeypatch):
+def test_unregistered_strategy_is_unknown(tmp_path, capsys, monkeypatch):
+    # One registry (taskdsl.levels.STRATEGIES): a strategy not registered in this build is
+    # an unknown name, refused before anything runs (it used to be a "not available" row).
     monkeypatch.delitem(STRATEGIES, "ghc", raising=False)
     status = main(["compare", str(TABLE2), "--strategies", "ghc", "--out", str(tmp_path), "--no-progress"])
-    captured = capsys.readouterr()
-    assert status == 0, captured.err
-    assert "not available: strategy 'ghc' is not registered" in captured.out
-    assert (tmp_path / FIGURE).exists()
+    err = capsys.readouterr().err
+    assert status == 2
+    assert "unknown strategy 'ghc'; available: cascade" in err
+    assert not (tmp_path / FIGURE).exists()
 
 
 def test_bad_spec_is_located(tmp_path, capsys):

@@ -1,22 +1,25 @@
 """``taskdsl compare``: one spec, several resolution strategies, one figure and one table.
 
-Each strategy named in ``--strategies`` (default: every registered one) resolves the same
-spec: the spec is copied with ``controller.strategy`` (and its ``name``, so that each copy
-gets its own C prefix and build folder) replaced, compiled, and simulated on the same
-scene for the same duration. A strategy whose ``check`` (or lowering) rejects the spec is
-reported as *not applicable* with the located message; a run that goes unstable is
-reported as *failed* and scored on the log up to then.
+Each strategy named in ``--strategies`` (default: every registered one,
+:data:`taskdsl.levels.STRATEGIES`) resolves the same spec: the spec is copied with
+``controller.strategy`` (and its ``name``, so that each copy gets its own C prefix and build
+folder) replaced, compiled, and simulated on the same scene for the same duration. A
+strategy whose ``check`` (or lowering) rejects the spec is reported as *not applicable* with
+the located message; a run that goes unstable is reported as *failed* and scored on the log
+up to then.
 
-Measures, per strategy (all computed from the simulation log):
+This module is the orchestration (it crosses the stages, as :mod:`taskdsl.pipeline` does)
+and the comparison's records; the measures are :mod:`taskdsl.sim.metrics`' and the figure
+:func:`taskdsl.sim.plot.plot_comparison`. Per strategy, all from the simulation log:
 
 * per task, the **final error** :math:`\\|e(t_N)\\|_2` with the row-wise distance to the
   range :math:`e_r = \\max(\\sigma_{m,r} - \\sigma_r,\\; \\sigma_r - \\sigma_{M,r},\\; 0)`
   (task units; for an equality task the distance to its target), and the **fraction of
   the run inside the bounds**: the share of control steps at which every row lies within
-  the summary's tolerance ``ENTER_ABS_TOL + ENTER_REL_TOL * max|bound|``;
+  the tolerance ``ENTER_ABS_TOL + ENTER_REL_TOL * max|bound|``;
 * the **hard-limit violations**: the largest violation of each joint limit kind (position
   of ``q_v``, velocity ``qdot_v``, acceleration of ``q_v``, static torque ``K (q_v - q)``),
-  as in :func:`taskdsl.sim.summary.limit_rows`;
+  as in :func:`taskdsl.sim.metrics.limit_rows`;
 * the **integrated joint jerk** of the GHC paper's Figs. 11/14 (Liu, Tan & Padois), for the
   virtual joints: :math:`\\sum_i \\int_0^{t_N} |\\dddot q_{v,i}|\\,dt` (rad/s^2), with
   :math:`\\dddot q_v = \\ddot{\\dot q}_v` the second backward difference of the logged
@@ -40,37 +43,37 @@ import math
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from taskdsl import pipeline
 from taskdsl.errors import Location, SimulationError, SpecError
 from taskdsl.levels import STRATEGIES
-from taskdsl.model import load_robot
+from taskdsl.model import Robot, load_robot
 from taskdsl.sim.log import SimLog
+from taskdsl.sim.metrics import (
+    ENTER_ABS_TOL,
+    ENTER_REL_TOL,
+    LIMIT_UNITS,
+    final_task_error,
+    integrated_jerk,
+    limit_violations,
+    median_step_time,
+    task_inside_fraction,
+)
+from taskdsl.sim.plot import plot_comparison
 from taskdsl.sim.run import simulate
-from taskdsl.sim.summary import ENTER_ABS_TOL, ENTER_REL_TOL, excess, limit_rows, open_sides
 from taskdsl.spec import Spec
-from taskdsl.spec.types import STRATEGIES as KNOWN_STRATEGIES
 
 DEFAULT_OUT_ROOT = Path("build") / "compare"
 FIGURE = "compare.png"
 TABLE_MD = "compare.md"
 TABLE_JSON = "compare.json"
 
-#: Hard-limit kinds in table order: the log's :func:`limit_rows` name -> short column name.
-LIMIT_KINDS = {
-    "position q_v": "position",
-    "velocity qdot_v": "velocity",
-    "acceleration of q_v": "acceleration",
-    "static torque K(q_v - q)": "torque",
-}
-_LIMIT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2", "torque": "Nm"}
 # Units of task rows by row name (the manifest's ``rows``); joint rows by task type.
+# TODO(issue 13 item 1): derive both from the spec layer's task-type table once it exists.
 _ROW_UNITS = {
     "x": "m",
     "y": "m",
@@ -87,13 +90,14 @@ _ROW_UNITS = {
 }
 _TYPE_UNITS = {"joint_position": "rad", "joint_torque": "Nm"}
 
+Report = Callable[[str], None]
+
 
 class RunStatus(str, enum.Enum):
     """How a strategy's run ended."""
 
     OK = "ok"
     NOT_APPLICABLE = "not applicable"  # the strategy's check / lowering rejected the spec
-    NOT_AVAILABLE = "not available"  # a known strategy that is not registered in this build
     FAILED = "failed"  # the simulation went unstable (scored on the partial log)
 
 
@@ -106,7 +110,7 @@ class TaskScore:
         unit: unit of the task's rows ('' when the rows mix units).
         final_error: distance of the final value to its [min, max] range (2-norm over rows).
         inside_fraction: fraction of the control steps with every row inside its bounds
-            (up to the summary's tolerance).
+            (up to the tolerance of :mod:`taskdsl.sim.metrics`).
     """
 
     name: str
@@ -122,10 +126,10 @@ class StrategyScore:
     Attributes:
         strategy: the strategy name.
         status: how the run ended.
-        message: why it was not applicable / not available / failed ('' when ok).
+        message: why it was not applicable / failed ('' when ok).
         sim_time: simulated seconds in the log.
         tasks: one :class:`TaskScore` per task, in the hierarchy's order.
-        violations: limit kind (:data:`LIMIT_KINDS` values) -> largest violation (0: kept).
+        violations: limit kind (:data:`~taskdsl.sim.metrics.LIMIT_UNITS` keys) -> largest violation (0: kept).
         jerk: integrated joint jerk, summed over joints, rad/s^2.
         jerk_per_joint: the same per joint.
         step_time_us: median compiled step time, microseconds.
@@ -177,6 +181,11 @@ class Comparison:
         return next((tuple(t.name for t in s.tasks) for s in self.scores if s.ran), ())
 
     @property
+    def task_units(self) -> dict[str, str]:
+        """Task name -> the unit of its error (from the first strategy that ran)."""
+        return next(({t.name: t.unit for t in s.tasks} for s in self.scores if s.ran), {})
+
+    @property
     def all_ran(self) -> bool:
         """No applicable strategy failed."""
         return not any(s.status is RunStatus.FAILED for s in self.scores)
@@ -192,7 +201,7 @@ class Comparison:
                     "final_error": "2-norm over rows of the distance of the final task value to [min, max] (task units)",
                     "inside_fraction": f"fraction of control steps with every row within {ENTER_ABS_TOL:g} + {ENTER_REL_TOL:g} max|bound| of [min, max]",
                     "violations": "largest violation of each hard joint limit over the run (0: kept): "
-                    + ", ".join(f"{k} [{u}]" for k, u in _LIMIT_UNITS.items()),
+                    + ", ".join(f"{k} [{u}]" for k, u in LIMIT_UNITS.items()),
                     "jerk": "sum over joints of the integral of |d^3 q_v/dt^3| = |d^2 qdot_v/dt^2| dt (rad/s^2), from the logged qdot_v, at rest before t = 0",
                     "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step_call over the logged states, smallest of 3 replays (microseconds)",
                 },
@@ -221,12 +230,12 @@ class Comparison:
     def to_markdown(self) -> str:
         """The comparison table (one row per strategy) with its heading and notes."""
         names = self.task_names
-        units = next(({t.name: t.unit for t in s.tasks} for s in self.scores if s.ran), {})
+        units = self.task_units
         header = ["strategy", "status"]
         header += [
             f"{n}: final error [{units[n]}] / inside" if units.get(n) else f"{n}: final error / inside" for n in names
         ]
-        header += [f"max violation {k} [{u}]" for k, u in _LIMIT_UNITS.items()]
+        header += [f"max violation {k} [{u}]" for k, u in LIMIT_UNITS.items()]
         header += ["joint jerk [rad/s^2]", "median step [us]"]
         rows = []
         for s in self.scores:
@@ -239,7 +248,7 @@ class Comparison:
             for n in names:
                 t = by_name.get(n)
                 row.append("-" if t is None else f"{_num(t.final_error)} / {100 * t.inside_fraction:.0f} %")
-            row += [_num(s.violations.get(k)) for k in _LIMIT_UNITS]
+            row += [_num(s.violations.get(k)) for k in LIMIT_UNITS]
             row += [_num(s.jerk), _num(s.step_time_us)]
             rows.append(row)
         lines = [
@@ -267,7 +276,10 @@ def _num(value: float | None) -> str:
 
 def _markdown_table(header: list[str], rows: list[list[str]]) -> str:
     widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(header)]
-    line = lambda cells: "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths, strict=False)) + " |"  # noqa: E731
+
+    def line(cells: list[str]) -> str:
+        return "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths, strict=False)) + " |"
+
     return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"] + [line(r) for r in rows])
 
 
@@ -282,29 +294,28 @@ def _finite_or_none(value: Any) -> Any:
 
 
 # -- choosing the strategies ------------------------------------------------------------
+def _unknown_strategy(name: str) -> SpecError:
+    return SpecError(f"unknown strategy '{name}'; available: {', '.join(STRATEGIES)}", Location("--strategies"))
+
+
 def parse_strategies(text: str | None) -> list[str] | None:
     """The ``--strategies`` argument as a list of names (``None``: every registered one).
 
     Raises:
-        SpecError: an empty list or a name that no strategy has (usage, exit 2); the message lists the
-            known strategies.
+        SpecError: an empty list or a name that no registered strategy has (usage, exit 2);
+            the message lists the registered strategies.
     """
     if text is None:
         return None
     names = [part.strip() for part in text.split(",") if part.strip()]
     if not names:
         raise SpecError(
-            f"no strategy named; give a comma-separated list of: {', '.join(_known())}", Location("--strategies")
+            f"no strategy named; give a comma-separated list of: {', '.join(STRATEGIES)}", Location("--strategies")
         )
-    unknown = [n for n in names if n not in _known()]
+    unknown = [n for n in names if n not in STRATEGIES]
     if unknown:
-        raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
+        raise _unknown_strategy(unknown[0])
     return list(dict.fromkeys(names))
-
-
-def _known() -> list[str]:
-    """The spec format's strategies plus any registered at run time (registered first)."""
-    return list(dict.fromkeys([*STRATEGIES, *KNOWN_STRATEGIES]))
 
 
 def strategy_variant(spec: Spec, strategy: str) -> Spec:
@@ -317,92 +328,7 @@ def strategy_variant(spec: Spec, strategy: str) -> Spec:
     )
 
 
-# -- measures -----------------------------------------------------------------------------
-def task_error(value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Per row of the log, the 2-norm over task rows of the distance to ``[lower, upper]``.
-
-    Args:
-        value, lower, upper: arrays of shape (N, m).
-
-    Returns:
-        Shape (N,), in the task's units (0 inside the bounds).
-    """
-    lower, upper = open_sides(lower), open_sides(upper)
-    return np.sqrt(np.sum(excess(value, lower, upper) ** 2, axis=1))
-
-
-def inside_fraction(value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
-    """Share of the rows of the log with every task row inside its bounds.
-
-    The tolerance is the summary's (:data:`~taskdsl.sim.summary.ENTER_ABS_TOL` +
-    :data:`~taskdsl.sim.summary.ENTER_REL_TOL` times the largest finite bound magnitude).
-    """
-    if len(value) == 0:
-        return math.nan
-    lower, upper = open_sides(lower), open_sides(upper)
-    bounds = np.concatenate([lower[np.isfinite(lower)], upper[np.isfinite(upper)], [0.0]])
-    tol = ENTER_ABS_TOL + ENTER_REL_TOL * float(np.max(np.abs(bounds)))
-    inside = np.all(excess(value, lower, upper) <= tol, axis=1)
-    return float(np.mean(inside))
-
-
-def joint_jerk(log: SimLog) -> np.ndarray:
-    """``d^3 q_v / dt^3`` per row and joint: the second backward difference of ``qdot_v``
-    over T^2, with ``qdot_v = 0`` before t = 0 (the arm starts at rest). Shape (N, n), rad/s^3."""
-    qdot_v = np.asarray(log["qdot_v"], dtype=float)
-    rate = float(log.meta["rate"])
-    padded = np.vstack([np.zeros((2, qdot_v.shape[1])), qdot_v])
-    return (padded[2:] - 2.0 * padded[1:-1] + padded[:-2]) * rate**2
-
-
-def integrated_jerk(log: SimLog) -> np.ndarray:
-    """Per joint, the integral of ``|d^3 q_v / dt^3|`` over the run (rad/s^2): the GHC
-    paper's Figs. 11/14 measure at the end of the log."""
-    return np.sum(np.abs(joint_jerk(log)), axis=0) / float(log.meta["rate"])
-
-
-def cumulative_jerk(log: SimLog) -> np.ndarray:
-    """The running integral of ``sum_i |d^3 q_v,i / dt^3|`` over time, shape (N,), rad/s^2."""
-    return np.cumsum(np.sum(np.abs(joint_jerk(log)), axis=1)) / float(log.meta["rate"])
-
-
-def median_step_time(controller, log: SimLog, repeats: int = 3) -> float:
-    """Median time of the generated ``<prefix>_step``, microseconds, over the logged states.
-
-    The controller is reset at the log's first ``q`` (for a scheduled strategy this restarts
-    its clock) and the bound C entry (``<prefix>_step_call``) is called with each logged ``(q, q_v)`` and the
-    previous logged ``qdot_v``, in the logged order, with the controller's parameters. The
-    replay runs ``repeats`` times and the smallest median is returned, which keeps other
-    processes on a shared machine from inflating the figure.
-
-    Args:
-        controller: the :class:`taskdsl.runtime.Controller` the log was recorded with.
-        log: the log (its ``q``, ``q_v``, ``qdot_v``).
-        repeats: number of replays (at least 1).
-    """
-    rows = len(log)
-    if rows == 0:
-        return math.nan
-    q, q_v, qdot_v = log["q"], log["q_v"], log["qdot_v"]
-    # The fixed input buffers the controller's bound C call reads (see Controller.step).
-    q_in, q_v_in, qdot_in, call = controller._q, controller._q_v, controller._qdot, controller._call
-    clock = time.perf_counter_ns
-    times = np.empty(rows)
-    medians = []
-    for _ in range(max(1, int(repeats))):
-        controller.reset(q[0].copy())
-        for k in range(rows):
-            q_in[:] = q[k]
-            q_v_in[:] = q_v[k]
-            if k:
-                qdot_in[:] = qdot_v[k - 1]
-            start = clock()
-            call()
-            times[k] = clock() - start
-        medians.append(float(np.median(times)))
-    return min(medians) / 1000.0
-
-
+# -- scores -----------------------------------------------------------------------------
 def _task_unit(task: dict[str, Any]) -> str:
     if task.get("type") in _TYPE_UNITS:
         return _TYPE_UNITS[task["type"]]
@@ -420,20 +346,18 @@ def score_log(strategy: str, log: SimLog, manifest: dict[str, Any], **extra: Any
         **extra: further :class:`StrategyScore` fields (status, message, times).
     """
     by_name = {t["name"]: t for t in manifest.get("tasks", ())}
-    tasks = []
-    for name in log.task_names:
-        value, lower, upper = log.task(name)
-        final = float(task_error(value[-1:], lower[-1:], upper[-1:])[0]) if len(log) else math.nan
-        tasks.append(TaskScore(name, _task_unit(by_name.get(name, {})), final, inside_fraction(value, lower, upper)))
-    violations = {LIMIT_KINDS[r.name]: r.max_violation for r in limit_rows(log) if r.name in LIMIT_KINDS}
-    per_joint = integrated_jerk(log) if len(log) else np.zeros(0)
+    tasks = tuple(
+        TaskScore(name, _task_unit(by_name.get(name, {})), final_task_error(log, name), task_inside_fraction(log, name))
+        for name in log.task_names
+    )
+    per_joint = integrated_jerk(log) if len(log) else None
     extra.setdefault("status", RunStatus.OK)
     return StrategyScore(
         strategy,
-        tasks=tuple(tasks),
-        violations=violations,
-        jerk=float(per_joint.sum()) if len(log) else math.nan,
-        jerk_per_joint=tuple(float(v) for v in per_joint),
+        tasks=tasks,
+        violations=limit_violations(log),
+        jerk=float(per_joint.sum()) if per_joint is not None else math.nan,
+        jerk_per_joint=tuple(float(v) for v in per_joint) if per_joint is not None else (),
         sim_time=len(log) / float(log.meta["rate"]),
         **extra,
     )
@@ -462,8 +386,6 @@ def compare(
     Args:
         source: the spec file (or a loaded :class:`~taskdsl.spec.Spec`).
         strategies: strategy names in table order; default: every registered strategy.
-            A name the spec format knows but that is not registered is reported as
-            *not available*.
         duration: simulated seconds; default: the scene's ``duration``.
         out_dir: where the builds and logs go; default ``build/compare/<spec name>``.
         progress: report the steps and draw the simulation's progress bar on stderr.
@@ -473,13 +395,13 @@ def compare(
 
     Raises:
         SpecError: the spec itself is invalid (located).
-        SpecError: an unknown strategy name; a non-positive duration (usage errors).
+        SpecError: an unregistered strategy name; a non-positive duration (usage errors).
     """
     spec = pipeline.load(source)
     names = list(STRATEGIES) if strategies is None else list(strategies)
-    unknown = [n for n in names if n not in _known()]
+    unknown = [n for n in names if n not in STRATEGIES]
     if unknown:
-        raise SpecError(f"unknown strategy '{unknown[0]}'; available: {', '.join(_known())}", Location("--strategies"))
+        raise _unknown_strategy(unknown[0])
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise SpecError(f"the duration must be a positive number of seconds; got {duration!r}", Location("--duration"))
     total = (
@@ -498,11 +420,9 @@ def compare(
     return Comparison(spec.name, spec.source, total, tuple(scores), logs, out)
 
 
-def _run_one(spec: Spec, name: str, robot, duration: float | None, out: Path, report, progress: bool):
-    if name not in STRATEGIES:
-        message = f"strategy '{name}' is not registered in this build; registered: {', '.join(STRATEGIES)}"
-        report(f"{name}: not available")
-        return StrategyScore(name, RunStatus.NOT_AVAILABLE, message), None
+def _run_one(
+    spec: Spec, name: str, robot: Robot, duration: float | None, out: Path, report: Report, progress: bool
+) -> tuple[StrategyScore, SimLog | None]:
     variant = strategy_variant(spec, name)
     report(f"{name}: compile into {out / 'controller'}")
     start = time.perf_counter()
@@ -520,9 +440,10 @@ def _run_one(spec: Spec, name: str, robot, duration: float | None, out: Path, re
         result = simulate(variant, controller, robot, duration=duration, out_dir=out, progress=progress)
         log, wall = result.log, result.wall_time
     except SimulationError as exc:
-        log = getattr(exc, "log", None)
-        if log is None:
+        partial: SimLog | None = getattr(exc, "log", None)
+        if partial is None:
             raise
+        log = partial
         status, message = RunStatus.FAILED, str(exc.__cause__ or exc)
         wall = float(log.meta.get("wall_time", math.nan))
     report(f"{name}: time the compiled step over {len(log)} logged states")
@@ -534,82 +455,6 @@ def _run_one(spec: Spec, name: str, robot, duration: float | None, out: Path, re
 
 
 # -- outputs ------------------------------------------------------------------------------
-_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
-
-
-def plot_comparison(comparison: Comparison, path: str | os.PathLike) -> Path:
-    """Write the comparison figure: left, per task its error over time (one line per
-    strategy) and the cumulative joint jerk; right, per strategy the joint velocities
-    ``qdot_v`` against their limits.
-
-    Returns:
-        The path written.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    names = comparison.task_names
-    ran = [s for s in comparison.scores if s.strategy in comparison.logs]
-    colors = {s.strategy: _COLORS[i % len(_COLORS)] for i, s in enumerate(comparison.scores)}
-    units = next(({t.name: t.unit for t in s.tasks} for s in ran), {})
-    rows = max(len(names) + 1, len(ran), 1)
-    fig = Figure(figsize=(13.0, max(3.0, 2.1 * rows)), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 2, sharex=True, squeeze=False)
-    left, right = axes[:, 0], axes[:, 1]
-    for ax, name in zip(left, names, strict=False):
-        for s in ran:
-            log = comparison.logs[s.strategy]
-            if name in log.task_names:
-                ax.plot(log.t, task_error(*log.task(name)), color=colors[s.strategy], lw=1.2, label=s.strategy)
-        ax.set_title(f"task {name}: distance to [min, max]", fontsize=10, loc="left")
-        ax.set_ylabel(units.get(name, ""))
-        ax.grid(True, alpha=0.3)
-        if ran:
-            ax.legend(fontsize=7, loc="upper right")
-    jerk_ax = left[len(names)]
-    for s in ran:
-        log = comparison.logs[s.strategy]
-        jerk_ax.plot(log.t, cumulative_jerk(log), color=colors[s.strategy], lw=1.2, label=s.strategy)
-    jerk_ax.set_title("integrated joint jerk: sum_i of the integral of |d^3 q_v,i/dt^3|", fontsize=10, loc="left")
-    jerk_ax.set_ylabel("rad/s^2 (log)")
-    if ran:
-        jerk_ax.set_yscale("log")
-    jerk_ax.grid(True, alpha=0.3)
-    if ran:
-        jerk_ax.legend(fontsize=7, loc="upper left")
-    for ax in left[len(names) + 1 :]:
-        ax.set_axis_off()
-    for ax, s in zip(right, ran, strict=False):
-        log = comparison.logs[s.strategy]
-        joints = list(log.meta["joint_names"])
-        limit = log.limit("velocity")
-        for i, joint in enumerate(joints):
-            color = _COLORS[i % len(_COLORS)]
-            ax.plot(log.t, log["qdot_v"][:, i], color=color, lw=1.0, label=joint)
-            for sign in (-1.0, 1.0):
-                ax.axhline(sign * limit[i], color=color, lw=0.8, ls=":")
-        ax.set_title(f"{s.strategy}: joint velocities qdot_v (dotted: limits)", fontsize=10, loc="left")
-        ax.set_ylabel("rad/s")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=6, ncol=len(joints), loc="upper right")
-    for ax in right[len(ran) :]:
-        ax.set_axis_off()
-    # The last panel in use of each column carries the time axis (sharex hides the others').
-    for column, used in ((left, len(names) + 1), (right, max(len(ran), 1))):
-        column[used - 1].set_xlabel("t [s]")
-        column[used - 1].tick_params(labelbottom=True)
-    skipped = [f"{s.strategy} ({s.status.value})" for s in comparison.scores if s.strategy not in comparison.logs]
-    title = f"{comparison.spec}: strategies compared"
-    if skipped:
-        title += "; not run: " + ", ".join(skipped)
-    fig.suptitle(title, fontsize=11)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    return out
-
-
 def write_comparison(comparison: Comparison, out_dir: str | os.PathLike | None = None) -> list[Path]:
     """Write ``compare.png``, ``compare.md`` and ``compare.json`` into ``out_dir``
     (default: the comparison's own folder).
@@ -621,4 +466,16 @@ def write_comparison(comparison: Comparison, out_dir: str | os.PathLike | None =
     out.mkdir(parents=True, exist_ok=True)
     (out / TABLE_MD).write_text(comparison.to_markdown() + "\n")
     (out / TABLE_JSON).write_text(json.dumps(comparison.to_dict(), indent=2, allow_nan=False) + "\n")
-    return [plot_comparison(comparison, out / FIGURE), out / TABLE_MD, out / TABLE_JSON]
+    skipped = [f"{s.strategy} ({s.status.value})" for s in comparison.scores if s.strategy not in comparison.logs]
+    title = f"{comparison.spec}: strategies compared"
+    if skipped:
+        title += "; not run: " + ", ".join(skipped)
+    figure = plot_comparison(
+        out / FIGURE,
+        comparison.logs,
+        strategies=[s.strategy for s in comparison.scores],
+        task_names=comparison.task_names,
+        units=comparison.task_units,
+        title=title,
+    )
+    return [figure, out / TABLE_MD, out / TABLE_JSON]
