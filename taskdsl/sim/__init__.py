@@ -2,9 +2,12 @@
 
 A compiled controller drives a MuJoCo model of the robot, built from the robot's own URDF
 plus the spec's ``scene:``, whose joints are impedance-controlled about the virtual set
-point q_v (:mod:`taskdsl.sim.run`). The run is logged (:mod:`taskdsl.sim.log`), summarized
+point q_v (:mod:`taskdsl.sim.arm`, stepped in C by :mod:`taskdsl.sim.loop`, run by
+:mod:`taskdsl.sim.run`). The run is logged (:mod:`taskdsl.sim.log`, completed by
+:mod:`taskdsl.sim.measurements`), measured (:mod:`taskdsl.sim.metrics`), summarized
 (:mod:`taskdsl.sim.summary`), plotted (:mod:`taskdsl.sim.plot`) and optionally rendered
-(:mod:`taskdsl.sim.video`)::
+(:mod:`taskdsl.sim.video`). ``taskdsl compare`` is :mod:`taskdsl.comparison` (it crosses
+the stages, as the pipeline does)::
 
     from taskdsl import pipeline
     from taskdsl.model import load_robot
@@ -29,13 +32,14 @@ from taskdsl.sim import _gl  # noqa: F401
 _EXPORTS = {
     "simulate": "taskdsl.sim.run",
     "SimResult": "taskdsl.sim.run",
-    "ImpedanceArm": "taskdsl.sim.run",
-    "effective_limits": "taskdsl.sim.run",
+    "ImpedanceArm": "taskdsl.sim.arm",
+    "effective_limits": "taskdsl.sim.measurements",
     "Scene": "taskdsl.sim.scene",
     "build_scene": "taskdsl.sim.scene",
     "SimLog": "taskdsl.sim.log",
     "format_summary": "taskdsl.sim.summary",
     "plot_log": "taskdsl.sim.plot",
+    "plot_comparison": "taskdsl.sim.plot",
     "add_sim_parser": "taskdsl.sim.cli",
 }
 

@@ -57,9 +57,12 @@ import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from taskdsl.runtime.controller import OutputLayout
 
 LOG_NPZ = "log.npz"
 LOG_CSV = "log.csv"
@@ -422,7 +425,8 @@ class LogWindow:
             "tool_position": z(3),
             "status": np.zeros(capacity, dtype=np.int32),
         }
-        self._layout = None
+        self._layout: tuple[list[tuple[str, int, int]], list[tuple[int, int]]] | None = None
+        self._level_status: np.ndarray | None = None
         if manifest is not None and "tasks" in manifest and "levels" in manifest and "rows" in manifest:
             rows = int(manifest["rows"])
             self._layout = (
@@ -434,10 +438,8 @@ class LogWindow:
             self.meta["task_names"] = [name for name, _, _ in self._layout[0]]
             self.meta["task_rows"] = {t["name"]: list(t.get("rows", ())) for t in manifest["tasks"]}
             self.meta["levels"] = len(manifest["levels"])
-        else:
-            self._level_status = None
         # A compiled controller's whole output row per step (one copy each), decoded per chunk.
-        self._output_layout = output_layout if self._layout is not None else None
+        self._output_layout: OutputLayout | None = output_layout if self._layout is not None else None
         if self._output_layout is not None:
             self._raw_doubles = np.full((capacity, output_layout.doubles), math.nan)
             self._raw_ints = np.full((capacity, output_layout.levels_alloc + 2), 0, dtype=np.intc)
@@ -522,8 +524,8 @@ class LogWindow:
         for store, s in zip(self._slacks, result.slacks, strict=False):
             store[k] = s
 
-    def _decode_raw(self, rows: int) -> None:
-        layout, doubles, ints = self._output_layout, self._raw_doubles[:rows], self._raw_ints[:rows]
+    def _decode_raw(self, layout: OutputLayout, rows: int) -> None:
+        doubles, ints = self._raw_doubles[:rows], self._raw_ints[:rows]
 
         def field(name: str) -> np.ndarray:
             start, stop = layout.slices[name]
@@ -541,7 +543,7 @@ class LogWindow:
     def chunk(self, rows: int) -> dict[str, np.ndarray]:
         """The window's first ``rows`` rows by log key (views into the window)."""
         if self._output_layout is not None:
-            self._decode_raw(rows)
+            self._decode_raw(self._output_layout, rows)
         arrays = {k: v[:rows] for k, v in self.arrays.items()}
         arrays["status"][: len(self._status[:rows])] = self._status[:rows]
         if self._level_status is not None:

@@ -15,11 +15,13 @@ code, called through :mod:`taskdsl.runtime`) sets ``qdot_v`` at the control rate
 The bias term (gravity, Coriolis) is MuJoCo's ``qfrc_bias``: the impedance then acts as a
 pure spring-damper about ``q_v``, as a real LWR's gravity-compensated joint impedance does.
 
-The loop itself runs in C (:mod:`taskdsl.sim.loop`), a chunk of steps per call: Python
-only applies disturbances where they start or stop, draws the progress bar and renders
-frames between chunks. What can be derived from the logged q afterwards is: the tool's
-pose, the world-axes contact wrench (from the raw tool sensor readings) and the
-controller's static wrench estimate (Pinocchio).
+The arm (MuJoCo model and data, disturbances) is :mod:`taskdsl.sim.arm`; the loop itself
+runs in C (:mod:`taskdsl.sim.loop`), a chunk of steps per call: Python only applies
+disturbances where they start or stop, draws the progress bar and renders frames between
+chunks. What can be derived from the logged q afterwards (the tool's pose, the world-axes
+contact wrench, the controller's static wrench estimate) and the limits and outcome the
+log records are :mod:`taskdsl.sim.measurements`. This module runs the whole and keeps the
+log (:mod:`taskdsl.sim.log`).
 """
 
 from __future__ import annotations
@@ -35,13 +37,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-import mujoco  # noqa: E402  (after _gl)
 import numpy as np
-import pinocchio as pin  # noqa: E402
 
 from taskdsl.errors import Diagnostic, Interrupted, Location, SimulationError, SpecError
-from taskdsl.levels.hierarchy import DEFAULT_ACCELERATION
+from taskdsl.model import Robot
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
+from taskdsl.sim.arm import ImpedanceArm
 from taskdsl.sim.log import (
     IN_MEMORY_LOG_BYTES,
     WINDOW_STEPS,
@@ -53,11 +54,13 @@ from taskdsl.sim.log import (
     replaced_atomically,
 )
 from taskdsl.sim.loop import ImpedanceLoop
+from taskdsl.sim.measurements import complete_rows, effective_limits, per_joint, run_outcome
 from taskdsl.sim.progress import Progress
 from taskdsl.sim.scene import Scene, build_scene, initial_configuration, scene_of
+from taskdsl.spec.types import Spec
 
-#: Damping ratio of the joint impedance (FACTS.md: D_i = 2 * 0.7 * sqrt(K_i M_ii)).
-DAMPING_RATIO = 0.7
+#: The video's file name in the output folder.
+VIDEO = "video.mp4"
 
 
 class ControllerLike(Protocol):
@@ -104,244 +107,10 @@ class SimResult:
         return bool(self.log.meta.get("completed"))
 
 
-def _per_joint(values: Sequence[float] | None, n: int, default: np.ndarray | float) -> np.ndarray:
-    if values is None:
-        return np.broadcast_to(np.asarray(default, dtype=float), (n,)).copy()
-    a = np.asarray(values, dtype=float).reshape(-1)
-    return np.full(n, a[0]) if a.size == 1 else a.copy()
-
-
-def effective_limits(spec, robot) -> dict[str, list[float]]:
-    """The joint limits the controller enforces: the spec's ``limits:``, else the robot's.
-
-    Returns:
-        ``position_lower``, ``position_upper`` (rad), ``velocity`` (rad/s), ``acceleration``
-        (rad/s^2; the controller's own default, ``DEFAULT_ACCELERATION``, when the spec gives
-        none), ``torque`` (Nm, the static impedance torque bound)
-        and ``motor_torque`` (Nm, the robot's rating, used as the motors' range).
-    """
-    n = robot.nq
-    lim = spec.limits
-    if lim.position is not None:
-        lower = _per_joint(lim.position[0], n, 0.0)
-        upper = _per_joint(lim.position[1], n, 0.0)
-    else:
-        lower, upper = np.asarray(robot.position_lower, float), np.asarray(robot.position_upper, float)
-    return {
-        "position_lower": lower.tolist(),
-        "position_upper": upper.tolist(),
-        "velocity": _per_joint(lim.velocity, n, robot.velocity_limit).tolist(),
-        "acceleration": _per_joint(lim.acceleration, n, DEFAULT_ACCELERATION).tolist(),
-        "torque": _per_joint(lim.torque, n, robot.torque_limit).tolist(),
-        "motor_torque": np.asarray(robot.torque_limit, float).tolist(),
-    }
-
-
-class ImpedanceArm:
-    """The MuJoCo arm under joint impedance (stepped by :class:`taskdsl.sim.loop.ImpedanceLoop`).
-
-    Args:
-        scene: the compiled scene (:func:`taskdsl.sim.scene.build_scene`).
-        stiffness: K per joint, Nm/rad.
-        control_period: T, s; a whole number of the scene's physics steps.
-        disturbances: the scene's :class:`DisturbanceSpec` objects (same order as
-            ``scene.disturbance_bodies``).
-    """
-
-    def __init__(self, scene: Scene, stiffness: np.ndarray, control_period: float, disturbances=()):
-        self.scene = scene
-        self.model = scene.model
-        self.data = mujoco.MjData(self.model)
-        self.K = np.asarray(stiffness, dtype=float)
-        self.period = float(control_period)
-        self.substeps = max(1, int(round(control_period / self.model.opt.timestep)))
-        self.period_exact = self.substeps * float(self.model.opt.timestep)  # physics time per period
-        #: D_i = damping_factor_i * sqrt(M_ii(q)).
-        self.damping_factor = 2.0 * DAMPING_RATIO * np.sqrt(self.K)
-        self._ctrl_lo, self._ctrl_hi = self.model.actuator_ctrlrange[scene.actuator_ids].T.copy()
-        self._disturbances = [
-            (body, np.asarray(d.force, float), np.asarray(d.torque, float), float(d.start), float(d.end))
-            for body, d in zip(scene.disturbance_bodies, disturbances, strict=False)
-        ]
-        self._active: tuple[int, ...] = ()
-        self._f6 = np.zeros(6)
-
-    # --- state --------------------------------------------------------------------------
-
-    def reset(self, q0: np.ndarray) -> None:
-        """Put the arm at rest at ``q0`` and clear forces."""
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[self.scene.qpos_adr] = q0
-        mujoco.mj_forward(self.model, self.data)
-        self._active = ()
-
-    @property
-    def time(self) -> float:
-        return float(self.data.time)
-
-    @property
-    def q(self) -> np.ndarray:
-        """Measured joint positions (a copy), rad."""
-        return self.data.qpos[self.scene.qpos_adr]
-
-    @property
-    def qdot(self) -> np.ndarray:
-        """Measured joint velocities (a copy), rad/s."""
-        return self.data.qvel[self.scene.dof_adr]
-
-    def tool_position(self) -> np.ndarray:
-        """World position of the tool frame, m (NaN without a tool frame)."""
-        if self.scene.tool_site < 0:
-            return np.full(3, math.nan)
-        return self.data.site_xpos[self.scene.tool_site].copy()
-
-    # --- stepping -----------------------------------------------------------------------
-
-    def clip_to_motors(self, tau: np.ndarray) -> np.ndarray:
-        """``tau`` (any leading shape) clipped to the motors' range, as MuJoCo applies it."""
-        return np.minimum(np.maximum(tau, self._ctrl_lo), self._ctrl_hi)
-
-    def active_disturbances(self, t: float) -> tuple[int, ...]:
-        """Indices of the disturbances acting at time ``t``."""
-        return tuple(i for i, (_, _, _, start, end) in enumerate(self._disturbances) if start <= t < end)
-
-    def disturbance_changes(self, period: float, steps: int) -> list[int]:
-        """The steps k in 1 .. steps - 1 at which the active disturbances (at t = k period)
-        differ from those of step k - 1, sorted; found from the disturbances' start and
-        end times, not by testing every step."""
-        candidates = set()
-        for *_, start, end in self._disturbances:
-            for edge in (start, end):
-                if not (0.0 < edge <= steps * period):
-                    continue
-                k = math.ceil(edge / period)  # the first k with k period >= edge, up to rounding
-                while k > 0 and (k - 1) * period >= edge:
-                    k -= 1
-                while k * period < edge:
-                    k += 1
-                candidates.add(k)
-        return sorted(
-            k
-            for k in candidates
-            if 0 < k < steps and self.active_disturbances(k * period) != self.active_disturbances((k - 1) * period)
-        )
-
-    def apply_disturbances(self, t: float) -> None:
-        """Set ``xfrc_applied`` from the disturbances active at time ``t``."""
-        active = self.active_disturbances(t)
-        if active == self._active:
-            return
-        self._active = active
-        self.data.xfrc_applied[:] = 0.0
-        for i in active:
-            body, force, torque, _, _ = self._disturbances[i]
-            self.data.xfrc_applied[body, :3] += force
-            self.data.xfrc_applied[body, 3:] += torque
-
-    # --- measurement --------------------------------------------------------------------
-
-    def contact_wrench(self) -> np.ndarray:
-        """Wrench the tool exerts on the environment: (fx, fy, fz, tx, ty, tz), world axes.
-
-        Read from MuJoCo's force and torque sensors at the tool frame, which sits on a
-        massless body welded to the arm that carries the tool geom: the reaction there is
-        the tool's contact wrench alone, with the moment about the tool frame origin. This is
-        the sign of the controller's static wrench h: pressing into a wall in +x gives
-        fx > 0. Zero without contact; NaN without a tool frame.
-        """
-        adr = self.scene.tool_sensor_adr
-        if adr < 0:
-            return np.full(6, math.nan)
-        d = self.data
-        rotation = d.site_xmat[self.scene.tool_site].reshape(3, 3)
-        reading = d.sensordata[adr : adr + 6]
-        out = np.empty(6)
-        out[:3] = rotation @ reading[:3]
-        out[3:] = rotation @ reading[3:]
-        return out
-
-    def contact_wrench_from_contacts(self) -> np.ndarray:
-        """The same wrench as :meth:`contact_wrench`, summed over the tool geom's contacts.
-
-        A cross-check of the sensors (slower: a Python loop over the contacts).
-        """
-        out = np.zeros(6)
-        tool = self.scene.tool_geom
-        d = self.data
-        if tool < 0 or d.ncon == 0:
-            return out
-        contacts = d.contact
-        geoms = contacts.geom
-        mine = np.flatnonzero((geoms == tool).any(axis=1) & (contacts.efc_address >= 0))
-        if mine.size == 0:  # excluded or inactive contacts carry no force
-            return out
-        origin = d.site_xpos[self.scene.tool_site]
-        f6 = self._f6
-        frames, positions = contacts.frame, contacts.pos
-        for i in mine:
-            mujoco.mj_contactForce(self.model, d, int(i), f6)
-            # mj_contactForce gives the force geom1 exerts on geom2 in the contact frame,
-            # whose rows are the frame's axes (normal first); the tool exerts it when it is geom1.
-            rows = frames[i].reshape(3, 3)
-            sign = 1.0 if geoms[i, 0] == tool else -1.0
-            force = sign * (f6[:3] @ rows)
-            torque = sign * (f6[3:] @ rows)
-            out[:3] += force
-            out[3:] += torque + np.cross(positions[i] - origin, force)
-        return out
-
-
-def tool_kinematics(robot, frame: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position (N, 3), rotation (N, 3, 3) and LOCAL_WORLD_ALIGNED Jacobian (N, 6, n) of a
-    robot frame at many configurations ``q`` (N, n), from Pinocchio.
-
-    The MuJoCo tool site sits exactly at this frame (the scene is built from the same
-    URDF), so the runner computes these after the run instead of reading them every step.
-    """
-    model = robot.model
-    data = model.createData()
-    fid = model.getFrameId(frame)
-    rows = q.shape[0]
-    position, rotation = np.empty((rows, 3)), np.empty((rows, 3, 3))
-    jac = np.empty((rows, 6, model.nv))
-    for k in range(rows):
-        jac[k] = pin.computeFrameJacobian(model, data, q[k], fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        pose = pin.updateFramePlacement(model, data, fid)
-        position[k] = pose.translation
-        rotation[k] = pose.rotation
-    return position, rotation, jac
-
-
-def static_wrench_estimate(
-    robot, frame: str | None, q: np.ndarray, tau_static: np.ndarray, jac: np.ndarray | None = None
-) -> np.ndarray:
-    """The controller's static wrench model ``h = (J(q)^T)^+ tau`` for many samples.
-
-    Args:
-        robot: the loaded robot (Pinocchio model).
-        frame: the tool frame; ``None`` gives NaN.
-        q: measured joint positions, shape (N, n).
-        tau_static: ``K (q_v - q)``, shape (N, n).
-        jac: the frame's Jacobians at ``q`` if already computed (:func:`tool_kinematics`).
-
-    Returns:
-        Shape (N, 6): force and moment about the frame origin, world axes.
-    """
-    rows = q.shape[0]
-    if frame is None or rows == 0:
-        return np.full((rows, 6), math.nan)
-    if jac is None:
-        jac = tool_kinematics(robot, frame, q)[2]
-    # A relative cut-off on the singular values: near a singularity the estimate is
-    # ill-conditioned (the paper warns about exactly that), not infinite.
-    jt_pinv = np.linalg.pinv(np.transpose(jac, (0, 2, 1)), rcond=1e-8)
-    return np.einsum("kij,kj->ki", jt_pinv, tau_static)
-
-
 def simulate(
-    spec,
+    spec: Spec,
     controller: ControllerLike,
-    robot,
+    robot: Robot,
     *,
     duration: float | None = None,
     out_dir: str | Path | None = None,
@@ -390,7 +159,7 @@ def simulate(
     n = robot.nq
     if controller.n != n:
         raise SimulationError(f"the controller has {controller.n} joints, the robot {n}")
-    stiffness = _per_joint(spec.controller.stiffness, n, 0.0)
+    stiffness = per_joint(spec.controller.stiffness, n, 0.0)
     total = float(scene_spec.duration if duration is None else duration)
     duration_at = scene_spec.where("duration") if duration is None else Location("--duration")
     if not (math.isfinite(total) and total > 0):
@@ -432,8 +201,8 @@ def simulate(
         stop = cleanup.enter_context(_DeferredInterrupt())
         if log_file is not None:
             cleanup.callback(log_file.discard)  # the temporary files, whatever happens
-        video_path = cleanup.enter_context(replaced_atomically(out / "video.mp4", ".tmp.mp4")) if video else None
-        recorder = video_mod.VideoRecorder(scene, video_path) if video else None
+        video_path = cleanup.enter_context(replaced_atomically(out / VIDEO, ".tmp.mp4")) if out and video else None
+        recorder = video_mod.VideoRecorder(scene, video_path) if video_path is not None else None
         live = video_mod.ViewerSession(arm) if viewer else None
         bar = Progress(total, enabled=progress)
         if recorder is not None:
@@ -448,26 +217,8 @@ def simulate(
         def flush() -> None:
             """Complete the window's rows, hand them to the log's sinks."""
             began = time.perf_counter()
-            origin = window.origin
-            rows, commanded = loop.rows - origin, loop.commanded - origin
-            a = window.arrays
-            a["t"][:rows] = np.arange(origin, origin + rows) * period
-            for key in ("q", "qdot"):
-                a[key][:rows] = getattr(loop, key)[:rows]
-            a["q_v"][:rows] = loop.q_v[:rows]
-            a["tau"][:commanded] = arm.clip_to_motors(loop.tau[:commanded])
-            a["tau_impedance"][:commanded] = stiffness * (loop.q_v[1 : commanded + 1] - loop.q[:commanded])
-            if scene.tool_site >= 0 and rows:
-                sensor_log = loop.sensors
-                q_rows = loop.q[:rows]
-                position, rotation, jac = tool_kinematics(robot, scene.tool_frame, q_rows)
-                a["tool_position"][:rows] = position
-                a["wrench_measured"][:rows, :3] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, :3])
-                a["wrench_measured"][:rows, 3:] = np.einsum("kij,kj->ki", rotation, sensor_log[:rows, 3:])
-                # The estimate at the controller's inputs (q_v[k], q[k]): the value its wrench task sees.
-                a["wrench_estimate"][:rows] = static_wrench_estimate(
-                    robot, scene.tool_frame, q_rows, stiffness * (loop.q_v[:rows] - q_rows), jac=jac
-                )
+            rows = loop.rows - window.origin
+            complete_rows(window.arrays, loop, window.origin, period, arm, robot, scene)
             chunk_rows = window.chunk(rows)
             for sink in sinks:
                 sink.append(chunk_rows, meta)
@@ -509,15 +260,15 @@ def simulate(
 
         rows = loop.rows
         flush()
-        meta.update(_outcome(error, rows, period))
+        meta.update(run_outcome(error, rows, period))
         meta["wall_time"] = wall
-        if log_file is not None:
+        if log_file is not None and out is not None:
             log_file.commit(meta)
             log = SimLog.load(out, mmap=True)
             if scene.xml:
                 with replaced_atomically(out / "scene.xml") as tmp:
                     tmp.write_text(scene.xml)
-        else:
+        elif memory is not None:
             log = memory.log(meta)
 
     if error is not None:
@@ -537,7 +288,7 @@ def simulate(
         scene=scene,
         wall_time=wall,
         out_dir=out,
-        video_path=out / "video.mp4" if video else None,
+        video_path=out / VIDEO if out is not None and video else None,
     )
 
 
@@ -567,26 +318,6 @@ class _DeferredInterrupt:
     def __exit__(self, *exc) -> None:
         if self._installed:
             signal.signal(signal.SIGINT, signal.default_int_handler)
-
-
-def _outcome(error: BaseException | None, rows: int, period: float) -> dict[str, Any]:
-    """The log's ``completed``, ``partial``, ``interrupted``, ``stopped_at`` and ``error``."""
-    if error is None:
-        return {"completed": True, "partial": False, "interrupted": False, "stopped_at": None, "error": None}
-    stopped_at = max(rows - 1, 0) * period
-    if isinstance(error, KeyboardInterrupt):
-        message = f"interrupted (Ctrl-C) at t = {stopped_at:.3f} s"
-    elif isinstance(error, SimulationError):
-        message = str(error)
-    else:
-        message = f"{type(error).__name__}: {error}"
-    return {
-        "completed": False,
-        "partial": True,
-        "interrupted": isinstance(error, KeyboardInterrupt),
-        "stopped_at": stopped_at,
-        "error": message,
-    }
 
 
 def _chunk_ends(steps: int, every: int, window: int, changes: Sequence[int]):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import mujoco  # noqa: E402  (after _gl)
 
@@ -80,16 +81,18 @@ class VideoRecorder:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.fps = fps
         self.camera = camera
-        self._renderer = make_renderer(scene.model)
+        self._renderer: mujoco.Renderer | None = make_renderer(scene.model)
         self._options = mujoco.MjvOption()
         self._next = 0.0
         self.frames = 0
+        self._writer: Any = None  # an imageio Writer while the file is open
         try:
             self._writer = imageio.get_writer(
                 str(self.path), fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
             )
         except (ImportError, OSError, RuntimeError, ValueError) as exc:
             self._renderer.close()
+            self._renderer = None
             raise SimulationError(f"cannot write {self.path} ({exc}); pip install imageio imageio-ffmpeg") from exc
 
     def capture(self, data: mujoco.MjData, t: float) -> None:
@@ -97,6 +100,8 @@ class VideoRecorder:
         if t + 1e-12 < self._next:
             return
         self._next += 1.0 / self.fps
+        if self._renderer is None or self._writer is None:
+            raise SimulationError(f"{self.path}: the recorder is closed")
         self._renderer.update_scene(data, camera=self.camera, scene_option=self._options)
         self._writer.append_data(self._renderer.render())
         self.frames += 1

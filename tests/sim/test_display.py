@@ -10,8 +10,8 @@ import pytest
 from taskdsl import pipeline
 from taskdsl.levels.hierarchy import DEFAULT_ACCELERATION
 from taskdsl.sim.log import SimLog
+from taskdsl.sim.measurements import effective_limits
 from taskdsl.sim.plot import MAX_POINTS, envelope, figures
-from taskdsl.sim.run import effective_limits
 from taskdsl.sim.summary import entered_at, format_summary, limit_rows, task_rows
 from taskdsl.tasks.base import QP_INFINITY
 from tests.sim.conftest import scene_spec

@@ -15,9 +15,11 @@ import pinocchio as pin
 import pytest
 
 from taskdsl.errors import SimulationError
+from taskdsl.sim.arm import ImpedanceArm
 from taskdsl.sim.log import SimLog
 from taskdsl.sim.loop import ImpedanceLoop
-from taskdsl.sim.run import ImpedanceArm, simulate, static_wrench_estimate
+from taskdsl.sim.measurements import static_wrench_estimate
+from taskdsl.sim.run import simulate
 from taskdsl.sim.scene import build_scene, scene_of
 from tests.sim.conftest import Q_FRONT, HoldController, scene_spec
 
