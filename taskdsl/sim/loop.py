@@ -14,6 +14,7 @@ MuJoCo.
 from __future__ import annotations
 
 import ctypes
+import enum
 import hashlib
 import math
 from pathlib import Path
@@ -22,7 +23,7 @@ import mujoco  # noqa: E402  (the caller chose the GL back end first: taskdsl.si
 import numpy as np
 
 from taskdsl.codegen.build import compiler, run_compiler
-from taskdsl.errors import SimulationUnstable, ToolchainError
+from taskdsl.errors import SimulationError, SimulationUnstable, ToolchainError
 from taskdsl.resources import build_once, cache_dir, sim_dir
 from taskdsl.runtime import Controller
 
@@ -32,14 +33,27 @@ CFLAGS = ("-O2", "-fPIC", "-shared", "-std=c11", "-ffp-contract=off")
 #: Joint speeds (Euclidean norm of qdot, rad/s) above this mean the simulation blew up;
 #: the LWR's fastest joint is rated at 3.6 rad/s, so nothing sane comes near it.
 MAX_JOINT_SPEED = 50.0
-_LOOP_OK, _NOT_FINITE, _ABORTED, _WARNING, _STATE_NOT_FINITE, _TOO_FAST = range(6)
+
+
+class LoopStatus(enum.IntEnum):
+    """What ``impedance_loop_run`` returns: the C enum's ``LOOP_<name>`` (the same numbers;
+    tests/sim/test_loop_layout.py compares the two)."""
+
+    OK = 0
+    CONTROLLER_NOT_FINITE = 1  # qdot_v had a NaN or inf; detail: the controller's status
+    CONTROLLER_FAILED = 2  # the step set `abort` (a Python stand-in raised)
+    MUJOCO_WARNING = 3  # detail: the mjtWarning; MuJoCo reset the state
+    STATE_NOT_FINITE = 4
+    TOO_FAST = 5  # detail: |qdot| reached
+
 
 _P = ctypes.c_void_p
 _STEP = ctypes.CFUNCTYPE(ctypes.c_int, _P, _P, _P, _P, _P, _P)
 
 
 class _Loop(ctypes.Structure):
-    """Mirror of ``ImpedanceLoop`` in ``sim/impedance_loop.c`` (same field order)."""
+    """Mirror of ``ImpedanceLoop`` in ``sim/impedance_loop.c``: the same fields, in order, of the
+    same C types (tests/sim/test_loop_layout.py parses the C struct and compares)."""
 
     _fields_ = [
         ("model", _P),
@@ -162,7 +176,7 @@ class ImpedanceLoop:
     run of any length streams through a window of fixed size).
 
     Args:
-        arm: the :class:`~taskdsl.sim.run.ImpedanceArm`, reset to its initial state.
+        arm: the :class:`~taskdsl.sim.arm.ImpedanceArm`, reset to its initial state.
         controller: a compiled :class:`~taskdsl.runtime.Controller` (called from C), or any
             object with ``n`` and ``step(q, q_v)`` returning ``qdot_v`` and ``status``.
         steps: how many control periods the arrays hold at a time.
@@ -299,23 +313,25 @@ class ImpedanceLoop:
         if not (self.origin + s.rows == k0 <= k1 <= self.origin + self.steps):
             raise ValueError(f"steps {k0}..{k1} do not follow row {self.rows} within the arrays' {self.steps} rows")
         failure = _functions().impedance_loop_run(ctypes.byref(s), k0 - self.origin, k1 - self.origin)
-        if failure == _LOOP_OK:
+        if failure == LoopStatus.OK:
             return
-        if failure == _ABORTED:
+        if failure == LoopStatus.CONTROLLER_FAILED:
             error, self._error, s.abort = self._error, None, 0
+            if error is None:  # only the Python stand-in's callback sets abort, with its error
+                raise SimulationError("the controller stopped the simulation loop without an error")
             raise error
-        if failure == _NOT_FINITE:
+        if failure == LoopStatus.CONTROLLER_NOT_FINITE:
             raise SimulationUnstable(
                 f"the controller returned a non-finite qdot_v at t = {(self.rows - 1) * self.period:.3f} s "
                 f"(status {int(s.failure_detail)})"
             )
         t = self.commanded * self.arm.period_exact
-        if failure == _WARNING:
+        if failure == LoopStatus.MUJOCO_WARNING:
             name = mujoco.mjtWarning(int(s.failure_detail)).name
             raise SimulationUnstable(
                 f"the simulation went unstable at t = {t:.3f} s: MuJoCo reported {name} (and reset the state)"
             )
-        if failure == _STATE_NOT_FINITE:
+        if failure == LoopStatus.STATE_NOT_FINITE:
             raise SimulationUnstable(f"the simulation went unstable at t = {t:.3f} s: the state is not finite")
         raise SimulationUnstable(
             f"the simulation went unstable at t = {t:.3f} s: the joint speed |qdot| reached "
