@@ -42,7 +42,8 @@ Checks, written to ``benchmarks/results/long_sim.json`` with the measured values
 :data:`SHORT_RUN` s and for :data:`LONG_RUN` s (one hour), each in a fresh process, reporting
 the peak resident set size after the run and after the summary table (which reads the
 memory-mapped log a block of rows at a time, dropping the pages it has read), the resident
-set sampled during the run, and the log's size on disk. The result goes under ``memory_one_hour`` in the result file; the logs are deleted.
+set sampled during the run, and the log's size on disk. The result goes under ``memory_one_hour`` in the
+result file; the logs are deleted.
 """
 
 from __future__ import annotations
@@ -424,7 +425,8 @@ def main(argv: list[str] | None = None) -> int:
         for name in ("short", "long"):
             r = figures[name]
             print(
-                f"{r['duration_s']:g} s run: {r['wall_time_s']:g} s wall, peak RSS {r['peak_rss_after_run_kb'] / 1024:.0f} MB "
+                f"{r['duration_s']:g} s run: {r['wall_time_s']:g} s wall, peak RSS "
+                f"{r['peak_rss_after_run_kb'] / 1024:.0f} MB "
                 f"after the run, {r['peak_rss_after_summary_kb'] / 1024:.0f} MB after the summary; "
                 f"log.npz {r['log_npz_bytes'] / 1e9:.3g} GB, log.csv {r['log_csv_bytes'] / 1e9:.3g} GB"
             )

@@ -93,7 +93,7 @@ _TYPE_UNITS = {"joint_position": "rad", "joint_torque": "Nm"}
 Report = Callable[[str], None]
 
 
-class RunStatus(str, enum.Enum):
+class RunStatus(enum.StrEnum):
     """How a strategy's run ended."""
 
     OK = "ok"
@@ -198,12 +198,16 @@ class Comparison:
                 "source": self.source,
                 "duration": self.duration,
                 "measures": {
-                    "final_error": "2-norm over rows of the distance of the final task value to [min, max] (task units)",
-                    "inside_fraction": f"fraction of control steps with every row within {ENTER_ABS_TOL:g} + {ENTER_REL_TOL:g} max|bound| of [min, max]",
+                    "final_error": "2-norm over rows of the distance of the final task value to [min, max] "
+                    "(task units)",
+                    "inside_fraction": "fraction of control steps with every row within "
+                    f"{ENTER_ABS_TOL:g} + {ENTER_REL_TOL:g} max|bound| of [min, max]",
                     "violations": "largest violation of each hard joint limit over the run (0: kept): "
                     + ", ".join(f"{k} [{u}]" for k, u in LIMIT_UNITS.items()),
-                    "jerk": "sum over joints of the integral of |d^3 q_v/dt^3| = |d^2 qdot_v/dt^2| dt (rad/s^2), from the logged qdot_v, at rest before t = 0",
-                    "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step_call over the logged states, smallest of 3 replays (microseconds)",
+                    "jerk": "sum over joints of the integral of |d^3 q_v/dt^3| = |d^2 qdot_v/dt^2| dt (rad/s^2), "
+                    "from the logged qdot_v, at rest before t = 0",
+                    "step_time_us": "median time of one raw ctypes call of the generated <prefix>_step_call over "
+                    "the logged states, smallest of 3 replays (microseconds)",
                 },
                 "strategies": [
                     {
@@ -257,13 +261,18 @@ class Comparison:
             _markdown_table(header, rows),
             "",
             "- final error: distance of the task's final value to its [min, max] range (2-norm over its rows); "
-            f"inside: share of the control steps with every row in its bounds (tolerance {ENTER_ABS_TOL:g} + {ENTER_REL_TOL:g} max|bound|).",
+            f"inside: share of the control steps with every row in its bounds (tolerance {ENTER_ABS_TOL:g} + "
+            f"{ENTER_REL_TOL:g} max|bound|).",
             "- max violation: largest excess over each hard joint limit during the run (0: kept); "
-            "position and velocity of q_v / qdot_v, acceleration (qdot_v[k] - qdot_v[k-1]) / T, static torque K (q_v - q).",
+            "position and velocity of q_v / qdot_v, acceleration (qdot_v[k] - qdot_v[k-1]) / T, static torque K (q_v "
+            "- q).",
             "- joint jerk: sum over joints of the integral of |d^3 q_v / dt^3| = |d^2 qdot_v / dt^2| over the run "
-            "(second backward difference of the logged qdot_v, at rest before t = 0), as in Liu, Tan & Padois, Figs. 11/14.",
-            "- median step: median time of one raw ctypes call of the generated `<prefix>_step_call` (the step, its arguments bound once), "
-            "replayed over the logged states after a reset (smallest median of 3 replays); includes the ctypes call overhead.",
+            "(second backward difference of the logged qdot_v, at rest before t = 0), as in Liu, Tan & Padois, Figs. "
+            "11/14.",
+            "- median step: median time of one raw ctypes call of the generated `<prefix>_step_call` (the step, its "
+            "arguments bound once), "
+            "replayed over the logged states after a reset (smallest median of 3 replays); includes the ctypes call "
+            "overhead.",
         ]
         return "\n".join(lines)
 

@@ -175,7 +175,7 @@ def case_compiled_python(settings: Settings) -> dict:
         for buffer, part in zip(buffers, parts, strict=True):
             buffer[:] = part
         t1 = perf()
-        controller.last_result().qdot_v
+        _ = controller.last_result().qdot_v
         t2 = perf()
         convert[i], result_copy[i] = t1 - t0, t2 - t1
     # Along a simulated run: the states in their order, the controller's own qdot_prev and
@@ -231,7 +231,8 @@ def case_reference(settings: Settings) -> dict:
         failures += result.status != 0
     c_qdot = np.load(C_QDOT)[:count] if C_QDOT.exists() else None
     return {
-        "what": "ReferenceSolver(hierarchy, 'qpoases').solve: casadi problem Function + one casadi.conic(qpoases) per level, from Python",
+        "what": "ReferenceSolver(hierarchy, 'qpoases').solve: casadi problem Function + one casadi.conic(qpoases) "
+        "per level, from Python",
         "timing": stats_us(times),
         "problem_function_only": stats_us(problem_times),
         "failures": int(failures),
@@ -462,7 +463,10 @@ def case_compile(settings: Settings) -> dict:
             out = Path(tmp) / f"t2_{i}"
             t0 = time.perf_counter()
             pipeline.compile(
-                TABLE2_SPEC, out, force=True, progress=lambda msg: events.append((time.perf_counter(), msg))
+                TABLE2_SPEC,
+                out,
+                force=True,
+                progress=lambda msg, events=events: events.append((time.perf_counter(), msg)),
             )
             end = time.perf_counter()
             runs.append({"total_s": end - t0, "phases_s": _phase_times(events, end)})
@@ -520,7 +524,8 @@ def case_memory(settings: Settings) -> dict:
     allocations = sum(alloc_report[k] for k in ("malloc", "calloc", "realloc"))
     return {
         "what": "step_harness linked with the shipped .so: VmHWM of the process (libc, the library, the workspace, "
-        "and the state arrays: see state_data_kb); VmHWM before and after create (read before the states); the counting build links the generated sources with -Wl,--wrap=malloc,calloc,realloc,free",
+        "and the state arrays: see state_data_kb); VmHWM before and after create (read before the states); the "
+        "counting build links the generated sources with -Wl,--wrap=malloc,calloc,realloc,free",
         "peak_rss_kb": rss_report["peak_rss_kb_end"],
         "rss_kb_before_create": rss_report["peak_rss_kb_start"],
         "rss_kb_after_create": rss_report["peak_rss_kb_created"],

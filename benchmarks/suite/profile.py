@@ -131,7 +131,8 @@ def callgrind_profile(folder: Path, states: Path, steps: int) -> dict:
         return _table(rows, calls, total, limit)
 
     return {
-        "what": f"valgrind --tool=callgrind --toggle-collect={prefix}_step over {calls} steps (harness built with the library flags + -g, linked from the generated sources)",
+        "what": f"valgrind --tool=callgrind --toggle-collect={prefix}_step over {calls} steps (harness built with "
+        "the library flags + -g, linked from the generated sources)",
         "steps": calls,
         "instructions_per_step": round(total / calls),
         "inclusive": table(inclusive, 25),

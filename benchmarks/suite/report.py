@@ -153,21 +153,32 @@ def _text(s: dict) -> str:
     f, r, m = s["figures"], s["ratios"], s["machine"]
     lines = [
         f"machine: {m['cpu']}, {m['cores']} cores, {m['date']} (load {m['load_average']})",
-        f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)} (random states); "
-        f"median {_fmt(f['c_trajectory_median_us'], ' us', 2)}, p99 {_fmt(f['c_trajectory_p99_us'], ' us', 2)} (along a simulated run)",
-        f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us_random'], ' us', 2)} "
+        f"compiled step from C:      median {_fmt(f['c_median_us'], ' us', 2)}, p99 {_fmt(f['c_p99_us'], ' us', 2)} "
+        "(random states); "
+        f"median {_fmt(f['c_trajectory_median_us'], ' us', 2)}, p99 {_fmt(f['c_trajectory_p99_us'], ' us', 2)} (along "
+        "a simulated run)",
+        f"Controller.step (Python):  median {_fmt(f['python_median_us'], ' us', 2)}, overhead "
+        f"{_fmt(r['python_overhead_us_random'], ' us', 2)} "
         f"(random states; bare ctypes call {_fmt(f['python_raw_ctypes_median_us'], ' us', 2)}); median "
-        f"{_fmt(f['python_trajectory_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us'], ' us', 2)} (along the run)",
-        f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up {_fmt(r['speedup_vs_reference'], 'x')}",
-        f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)}), "
-        f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)}) on random states; "
-        f"Python {_fmt(f['daqp_hier_trajectory_python_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
-        f"C {_fmt(f['daqp_hier_trajectory_c_median_us'], ' us', 2)} (ratio {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)}) along the run",
+        f"{_fmt(f['python_trajectory_median_us'], ' us', 2)}, overhead {_fmt(r['python_overhead_us'], ' us', 2)} "
+        "(along the run)",
+        f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up "
+        f"{_fmt(r['speedup_vs_reference'], 'x')}",
+        f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)}), "
+        f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)}) on random states; "
+        f"Python {_fmt(f['daqp_hier_trajectory_python_median_us'], ' us', 2)} (ratio "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
+        f"C {_fmt(f['daqp_hier_trajectory_c_median_us'], ' us', 2)} (ratio "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)}) along the run",
         f"pink solve_ik:             median {_fmt(f['pink_median_us'], ' us')}"
         + (f" ({s['pink_note']})" if s["pink_note"] else ""),
-        f"compile (bridge cached):   median {_fmt(f['compile_median_s'], ' s', 2)}; cold CLI process {_fmt(f['compile_cli_cold_s'], ' s', 2)}; "
+        f"compile (bridge cached):   median {_fmt(f['compile_median_s'], ' s', 2)}; cold CLI process "
+        f"{_fmt(f['compile_cli_cold_s'], ' s', 2)}; "
         f"bridge build {_fmt(f['bridge_build_fresh_s'] or f['bridge_build_first_run_s'], ' s')}",
-        f"memory: peak RSS {_fmt(f['peak_rss_kb'], ' kB', 0)}; allocations in {f['steps_counted']} steps: {f['allocations_in_loop']}",
+        f"memory: peak RSS {_fmt(f['peak_rss_kb'], ' kB', 0)}; allocations in {f['steps_counted']} steps: "
+        f"{f['allocations_in_loop']}",
         "goals: "
         + ", ".join(
             f"{k} {'met' if g['met'] else 'MISSED' if g['met'] is False else 'n/a'}" for k, g in s["goals"].items()
@@ -298,21 +309,35 @@ def _readme(s: dict, history: list[dict]) -> None:
         "",
         "| goal | value | target | status |",
         "|---|---|---|---|",
-        f"| compiled step from C, median, along a simulated run | {_fmt(f['c_trajectory_median_us'], ' us', 2)} | <= 10 us | {mark('c_median_us')} |",
-        f"| compiled step from C, p99, along a simulated run | {_fmt(f['c_trajectory_p99_us'], ' us', 2)} | <= 30 us | {mark('c_p99_us')} |",
-        f"| compiled step from C, median, random states (stress: cold starts) | {_fmt(f['c_median_us'], ' us', 2)} | <= 10 us | {mark('c_median_us_random')} |",
-        f"| compiled step from C, p99, random states (stress) | {_fmt(f['c_p99_us'], ' us', 2)} | <= 30 us | {mark('c_p99_us_random')} |",
-        f"| speed-up over the interpreted cascade (random states) | {_fmt(r['speedup_vs_reference'], 'x')} | >= 30x | {mark('speedup_vs_reference')} |",
-        f"| compiled step / DAQP hierarchical (daqp.solve), along the run | {_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)} | <= 1.5x | {mark('ratio_vs_daqp_hierarchical')} |",
-        f"| compiled step / DAQP hierarchical (daqp.solve), random states | {_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)} | <= 1.5x | {mark('ratio_vs_daqp_hierarchical_random')} |",
-        f"| compiled step / DAQP hierarchical from C (extra), along the run / random | {_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)} / {_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)} | (<= 1.5x) | - |",
-        f"| Python overhead over the C call, along the run | {_fmt(r['python_overhead_us'], ' us', 2)} | <= 5 us | {mark('python_overhead_us')} |",
-        f"| Python overhead over the C call, random states | {_fmt(r['python_overhead_us_random'], ' us', 2)} | <= 5 us | {mark('python_overhead_us_random')} |",
+        f"| compiled step from C, median, along a simulated run | {_fmt(f['c_trajectory_median_us'], ' us', 2)} | <= "
+        f"10 us | {mark('c_median_us')} |",
+        f"| compiled step from C, p99, along a simulated run | {_fmt(f['c_trajectory_p99_us'], ' us', 2)} | <= 30 us "
+        f"| {mark('c_p99_us')} |",
+        f"| compiled step from C, median, random states (stress: cold starts) | {_fmt(f['c_median_us'], ' us', 2)} | "
+        f"<= 10 us | {mark('c_median_us_random')} |",
+        f"| compiled step from C, p99, random states (stress) | {_fmt(f['c_p99_us'], ' us', 2)} | <= 30 us | "
+        f"{mark('c_p99_us_random')} |",
+        f"| speed-up over the interpreted cascade (random states) | {_fmt(r['speedup_vs_reference'], 'x')} | >= 30x | "
+        f"{mark('speedup_vs_reference')} |",
+        "| compiled step / DAQP hierarchical (daqp.solve), along the run | "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)} | <= 1.5x | {mark('ratio_vs_daqp_hierarchical')} |",
+        "| compiled step / DAQP hierarchical (daqp.solve), random states | "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)} | <= 1.5x | "
+        f"{mark('ratio_vs_daqp_hierarchical_random')} |",
+        "| compiled step / DAQP hierarchical from C (extra), along the run / random | "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)} / "
+        f"{_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)} | (<= 1.5x) | - |",
+        f"| Python overhead over the C call, along the run | {_fmt(r['python_overhead_us'], ' us', 2)} | <= 5 us | "
+        f"{mark('python_overhead_us')} |",
+        f"| Python overhead over the C call, random states | {_fmt(r['python_overhead_us_random'], ' us', 2)} | <= 5 "
+        f"us | {mark('python_overhead_us_random')} |",
         f"| compile time, bridge cached | {_fmt(f['compile_median_s'], ' s', 2)} | <= 15 s | {mark('compile_s')} |",
-        f"| allocations per step | {_fmt(f['bytes_per_step'], ' B', 0)} ({f['allocations_in_loop']} calls in {f['steps_counted']} steps) | 0 | {mark('zero_allocations')} |",
+        f"| allocations per step | {_fmt(f['bytes_per_step'], ' B', 0)} ({f['allocations_in_loop']} calls in "
+        f"{f['steps_counted']} steps) | 0 | {mark('zero_allocations')} |",
         "",
         "Notes:",
-        "- The C harness (`codegen/harness/step_harness.c`) is built with the library's flags and linked with the shipped "
+        "- The C harness (`codegen/harness/step_harness.c`) is built with the library's flags and linked with the "
+        "shipped "
         "`lib<prefix>.so`; it times each call with `clock_gettime` over random states (q within 90% of the limits, "
         "|K (q_v - q)| below 80% of the torque limit, `target: initial` resolved near q_v).",
         "- The run's states: the consecutive controller inputs of a simulated Table II run (12 s), replayed in order; "
@@ -321,8 +346,8 @@ def _readme(s: dict, history: list[dict]) -> None:
         "- DAQP's hierarchical mode gets the level matrices and bounds evaluated beforehand: its figure excludes the "
         "kinematics that the compiled step includes; it keeps no state between calls (cold on both state sets). It "
         "minimizes row-normalized violations per level, the cascade the raw ones plus rho |qdot|^2 in every level.",
-        "- pink solves a weighted pose + posture problem with limits (no strict priorities): the user's alternative, not an equal problem."
-        + (f" Skipped: {s['pink_note']}" if s["pink_note"] else ""),
+        "- pink solves a weighted pose + posture problem with limits (no strict priorities): the user's alternative, "
+        "not an equal problem." + (f" Skipped: {s['pink_note']}" if s["pink_note"] else ""),
         "",
         "## Scaling (compiled step from C, median us)",
         "",

@@ -384,7 +384,8 @@ class Controller:
                 block = np.broadcast_to(value, shape).reshape(-1, order="F")
             except ValueError:
                 raise ValueError(
-                    f"parameter '{name}' takes shape {shape} ({size} values, or one broadcast to it); got shape {value.shape}"
+                    f"parameter '{name}' takes shape {shape} ({size} values, or one broadcast to it); got shape "
+                    f"{value.shape}"
                 ) from None
         with self._exclusive():
             self.params[p["offset"] : p["offset"] + size] = block

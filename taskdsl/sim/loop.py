@@ -6,9 +6,9 @@ goes. A compiled :class:`~taskdsl.runtime.Controller` is called straight from C;
 other controller (a Python stand-in) through a ctypes callback.
 
 The loop's library is compiled once per MuJoCo version and cached next to the other build
-products (``$TASKDSL_CACHE``; its digest is checked before it is loaded), against the headers and ``libmujoco`` of the installed
-``mujoco`` wheel: the process already has that library loaded, so C and Python share one
-MuJoCo.
+products (``$TASKDSL_CACHE``; its digest is checked before it is loaded), against the
+headers and ``libmujoco`` of the installed ``mujoco`` wheel: the process already has that
+library loaded, so C and Python share one MuJoCo.
 """
 
 from __future__ import annotations

@@ -62,4 +62,5 @@ class Progress:
         filled = int(round(fraction * _WIDTH))
         wall = time.perf_counter() - self._start
         speed = f"{t / wall:6.1f}x real time" if wall > 0 and t > 0 else ""
-        return f"sim [{'#' * filled}{'.' * (_WIDTH - filled)}] {fraction * 100:5.1f}%  t = {t:6.2f} / {self.total:.2f} s  {speed}"
+        bar = "#" * filled + "." * (_WIDTH - filled)
+        return f"sim [{bar}] {fraction * 100:5.1f}%  t = {t:6.2f} / {self.total:.2f} s  {speed}"

@@ -348,7 +348,8 @@ def _check_log_fits(window: LogWindow, steps: int, total: float, out: Path | Non
                 Diagnostic(
                     where,
                     (
-                        f"a {total:g} s run logs {npz_bytes / 1e9:.3g} GB, more than the {IN_MEMORY_LOG_BYTES / 1e9:.3g} GB "
+                        f"a {total:g} s run logs {npz_bytes / 1e9:.3g} GB, more than the "
+                        f"{IN_MEMORY_LOG_BYTES / 1e9:.3g} GB "
                         f"a log kept in memory may take (about {IN_MEMORY_LOG_BYTES / per_second:.0f} s here); "
                         "give an output folder to stream the log to disk, or a shorter duration"
                     ),

@@ -61,7 +61,8 @@ def _wall_in_front(robot, q0, friction=0.0, extra=""):
             f"""\
         tool: {{frame: tool, type: sphere, size: 0.02}}
         obstacles:
-          - {{name: wall, type: box, position: [{p[0] + 0.12}, {p[1]}, {p[2]}], size: [0.1, 0.3, 0.3], friction: {friction}}}
+          - {{name: wall, type: box, position: [{p[0] + 0.12}, {p[1]}, {p[2]}], size: [0.1, 0.3, 0.3],
+             friction: {friction}}}
         """
         )
         + extra

@@ -130,7 +130,8 @@ def _error(make_spec, robot, rate=500.0) -> str:
         (
             "timestep: 0.3 ms\n",
             8,
-            "is not a whole number of physics steps of 0.3 ms; choose a timestep that divides it, e.g. 1 ms, 0.5 ms, 0.4 ms",
+            "is not a whole number of physics steps of 0.3 ms; choose a timestep that divides it, e.g. 1 ms, 0.5 ms, "
+            "0.4 ms",
         ),
     ],
 )
