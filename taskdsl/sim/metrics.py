@@ -15,6 +15,8 @@ in one place:
 * the median compiled step time, replayed over the logged states (:func:`median_step_time`:
   the one measure that needs the controller as well).
 
+:func:`log_metrics` gathers all but the step time into one JSON-able dict (one run of a sweep).
+
 A bound of magnitude ``UNBOUNDED`` or more (how a one-sided task stores its open side, as
 +-1e30) or infinite is open: ignored by the measures and their tolerance
 (:func:`open_sides`). The measures that a summary of a long, memory-mapped log needs run
@@ -26,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -285,3 +288,34 @@ def median_step_time(controller: Controller, log: SimLog, repeats: int = 3) -> f
         controller.reset(q[0].copy())
         medians.append(float(np.median(controller.time_steps(q, q_v, qdot_prev))))
     return min(medians) / 1000.0
+
+
+# -- all at once ----------------------------------------------------------------------------
+def log_metrics(log: SimLog) -> dict[str, Any]:
+    """Every measure of the log but the step time, as plain JSON-able values (NaN and
+    ``None`` where a measure has no value, e.g. an empty log).
+
+    Returns:
+        ``sim_time`` (s), ``completed`` (bool), ``tasks`` (name -> ``final_error``,
+        ``inside_fraction``, ``entered_at``), ``violations`` (:func:`limit_violations`),
+        ``jerk`` (rad/s^2, summed over joints) and ``jerk_per_joint``, ``status_counts``
+        (status code as a string -> steps, JSON keys being strings).
+    """
+    rows = len(log)
+    per_joint = integrated_jerk(log) if rows else np.zeros(0)
+    return {
+        "sim_time": rows / float(log.meta["rate"]),
+        "completed": bool(log.meta.get("completed", False)),
+        "tasks": {
+            name: {
+                "final_error": final_task_error(log, name),
+                "inside_fraction": task_inside_fraction(log, name),
+                "entered_at": task_entered_at(log, name),
+            }
+            for name in log.task_names
+        },
+        "violations": limit_violations(log),
+        "jerk": float(per_joint.sum()) if rows else math.nan,
+        "jerk_per_joint": [float(v) for v in per_joint],
+        "status_counts": {str(code): count for code, count in status_counts(log).items()},
+    }
