@@ -351,8 +351,12 @@ class Controller:
     def set_parameter(self, name: str, value) -> None:
         """Set the runtime parameter ``name`` (its manifest name) for the following steps.
 
-        Safe on a live controller: it waits for no call, and refuses (ConcurrentUseError)
-        while another thread is inside one, so a step never sees half a parameter.
+        On a live controller the next step uses the new value. It refuses
+        (ConcurrentUseError) while another thread is inside a Python call of this
+        controller (``step``, ``time_steps``), so such a step never sees half a parameter.
+        The simulation's C loop (:mod:`taskdsl.sim.loop`) reads :attr:`params` in place
+        without that lock: set parameters of a simulated controller from the thread that
+        runs the simulation, between its chunks of steps.
 
         Args:
             name: the parameter's manifest name (:attr:`parameter_names`).
