@@ -15,9 +15,11 @@ import pinocchio as pin
 import pytest
 
 from taskdsl.errors import SimulationError
+from taskdsl.sim.arm import ImpedanceArm
 from taskdsl.sim.log import SimLog
 from taskdsl.sim.loop import ImpedanceLoop
-from taskdsl.sim.run import ImpedanceArm, simulate, static_wrench_estimate
+from taskdsl.sim.measurements import static_wrench_estimate
+from taskdsl.sim.run import simulate
 from taskdsl.sim.scene import build_scene, scene_of
 from tests.sim.conftest import Q_FRONT, HoldController, scene_spec
 
@@ -59,7 +61,8 @@ def _wall_in_front(robot, q0, friction=0.0, extra=""):
             f"""\
         tool: {{frame: tool, type: sphere, size: 0.02}}
         obstacles:
-          - {{name: wall, type: box, position: [{p[0] + 0.12}, {p[1]}, {p[2]}], size: [0.1, 0.3, 0.3], friction: {friction}}}
+          - {{name: wall, type: box, position: [{p[0] + 0.12}, {p[1]}, {p[2]}], size: [0.1, 0.3, 0.3],
+             friction: {friction}}}
         """
         )
         + extra
