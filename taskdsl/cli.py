@@ -25,7 +25,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
-    from taskdsl.spec import json_schema
+    from taskdsl.pipeline import json_schema  # with the model's built-in robots
 
     print(json.dumps(json_schema(), indent=2))
     return 0

@@ -1,24 +1,38 @@
-"""The compiler as a short list of named passes: load, bind, lower, emit, build.
+"""The compiler as a short list of named passes: load, check, bind, lower, emit, build.
 
 Each pass can be run alone; :func:`compile` chains them and reuses an unchanged build.
+Every spec goes through :func:`check` between load and bind, however it was built (a YAML
+file or :class:`~taskdsl.spec.Spec` objects made in Python).
 """
 
 from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from taskdsl.codegen import build_library, c_prefix, emit_sources, seal_manifest, spec_digest
 from taskdsl.errors import Diagnostic, SpecError, TaskdslError
-from taskdsl.levels import Hierarchy, lower_hierarchy
-from taskdsl.model import Robot, SymbolicKinematics, load_robot, symbolic_kinematics
+from taskdsl.levels import STRATEGIES, Hierarchy, lower_hierarchy
+from taskdsl.levels.hierarchy import strategy_of
+from taskdsl.model import (
+    Robot,
+    SymbolicKinematics,
+    builtin_robot_names,
+    load_robot,
+    robot_diagnostics,
+    symbolic_kinematics,
+)
 from taskdsl.model.scene_check import scene_robot_diagnostics
 from taskdsl.outdir import damaged_library, read_manifest, replace_folder
 from taskdsl.runtime import Controller
-from taskdsl.spec import Spec, check_spec, load_spec
+from taskdsl.spec import Spec
+from taskdsl.spec import json_schema as spec_json_schema
+from taskdsl.spec.check import IDENTIFIER, by_position, one_of, spec_diagnostics
+from taskdsl.spec.load import read_spec, read_spec_file
 from taskdsl.spec.types import SOLVERS
 
 Progress = Callable[[str], None]
@@ -34,11 +48,69 @@ def _quiet(message: str) -> None:
 
 # -- the passes ----------------------------------------------------------------------
 def load(source: str | os.PathLike | Spec) -> Spec:
-    """Pass 1: read and check a spec file, or check a spec built in Python (the same checks)."""
+    """Passes 1 and 1b: read a spec file (or take a spec built in Python), then :func:`check` it.
+
+    Raises:
+        SpecError: every problem found while reading and checking, together, in file order.
+    """
     if isinstance(source, Spec):
-        check_spec(source)
-        return source
-    return load_spec(source)
+        return check(source)
+    return check(*read_spec_file(source))
+
+
+def loads(text: str | bytes, filename: str = "<string>") -> Spec:
+    """:func:`load` for YAML text (``filename`` as in :func:`taskdsl.spec.load.read_spec`)."""
+    return check(*read_spec(text, filename))
+
+
+def check(spec: Spec | None, found: Iterable[Diagnostic] = ()) -> Spec:
+    """Pass 1b: the check pass, one for every spec however it was built.
+
+    The spec layer's consistency checks (:func:`taskdsl.spec.check.spec_diagnostics`), then
+    the names that later layers own: the robot (a built-in model of :mod:`taskdsl.model`, or
+    a URDF file that exists) and the strategy (one of the levels registry, and that
+    strategy's own ``check``).
+
+    Args:
+        spec: the spec; ``None`` when reading found no spec at all.
+        found: what reading it reported (collected with the check's own diagnostics).
+
+    Returns:
+        ``spec``, when nothing is wrong.
+
+    Raises:
+        SpecError: every problem, in file order.
+    """
+    diagnostics = list(found)
+    if spec is not None:
+        diagnostics += spec_diagnostics(spec)
+        diagnostics += [d for d in robot_diagnostics(spec.robot, spec.base_dir) if d.location not in spec.unloaded]
+        diagnostics += _strategy_diagnostics(spec, consistent=not diagnostics)
+    if diagnostics or spec is None:
+        raise SpecError(by_position(diagnostics))
+    return spec
+
+
+def _strategy_diagnostics(spec: Spec, consistent: bool) -> list[Diagnostic]:
+    """An unknown strategy (with the registered ones); the strategy's own check of a consistent spec."""
+    name = spec.controller.strategy
+    where = spec.controller.where("strategy")
+    if where in spec.unloaded or not isinstance(name, str) or not IDENTIFIER.match(name):
+        return []  # reported by the loader or by the spec check
+    if name not in STRATEGIES:
+        return [Diagnostic(where, f"unknown strategy {name!r}; {one_of(name, STRATEGIES)}")]
+    if not consistent:
+        return []  # a strategy's check may rely on what the spec check guarantees
+    try:
+        strategy_of(spec).check(spec)
+    except SpecError as exc:
+        return exc.diagnostics
+    return []
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema of spec files (``taskdsl schema``): the spec layer's, with the built-in robots' names."""
+    return spec_json_schema(robots=builtin_robot_names())
 
 
 def bind(spec: Spec) -> tuple[Robot, SymbolicKinematics]:

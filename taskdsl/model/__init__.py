@@ -5,7 +5,15 @@ limits, armature); :func:`symbolic_kinematics` gives CasADi expressions of q for
 gravity and mass matrix, built with Pinocchio's casadi interface.
 """
 
-from taskdsl.model.robot import LWR4_ARMATURE, Robot, UnknownFrameError, load_robot
+from taskdsl.model.robot import (
+    LWR4_ARMATURE,
+    Robot,
+    UnknownFrameError,
+    builtin_robot,
+    builtin_robot_names,
+    load_robot,
+    robot_diagnostics,
+)
 from taskdsl.model.symbolic import SymbolicKinematics, symbolic_kinematics
 
 __all__ = [
@@ -13,6 +21,9 @@ __all__ = [
     "Robot",
     "SymbolicKinematics",
     "UnknownFrameError",
+    "builtin_robot",
+    "builtin_robot_names",
     "load_robot",
+    "robot_diagnostics",
     "symbolic_kinematics",
 ]

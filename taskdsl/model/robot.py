@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from taskdsl.errors import Location, SpecError
-from taskdsl.files import read_user_file
+from taskdsl.errors import Diagnostic, Location, SpecError
+from taskdsl.files import problem_with, read_user_file
 from taskdsl.resources import robots_dir
+from taskdsl.spec.check import one_of
 from taskdsl.spec.types import RobotSpec
 
 #: Reflected rotor inertia of each LWR IV joint, kg m^2. URDF cannot carry armature, so it
@@ -31,9 +32,52 @@ from taskdsl.spec.types import RobotSpec
 LWR4_ARMATURE = 0.01
 
 #: Built-in models: name -> (URDF file in :func:`taskdsl.resources.robots_dir`, armature).
+#: The one list of them: the spec names one, :func:`builtin_robot` looks it up, the JSON
+#: Schema (``taskdsl.pipeline.json_schema``) lists :func:`builtin_robot_names`.
 BUILTIN_ROBOTS: dict[str, tuple[str, float]] = {
     "lwr4": ("lwr4.urdf", LWR4_ARMATURE),
 }
+
+
+def builtin_robot_names() -> tuple[str, ...]:
+    """Names a spec's ``robot:`` may give instead of a URDF file, in the order shown in messages."""
+    return tuple(BUILTIN_ROBOTS)
+
+
+def builtin_robot(name: str) -> tuple[Path, float] | None:
+    """The URDF file and default armature (kg m^2) of a built-in model, ``None`` for an unknown name."""
+    entry = BUILTIN_ROBOTS.get(name)
+    return None if entry is None else (robots_dir() / entry[0], entry[1])
+
+
+def robot_diagnostics(robot: RobotSpec, base_dir: str) -> list[Diagnostic]:
+    """What is wrong with a spec's ``robot:`` before it is loaded: an unknown built-in name, a URDF path
+    that is not a regular file (relative paths: from ``base_dir``, the spec file's folder)."""
+    problems: list[Diagnostic] = []
+    names = builtin_robot_names()
+    if robot.urdf is not None:
+        if not isinstance(robot.urdf, str) or not robot.urdf:
+            problems.append(Diagnostic(robot.where("urdf"), "robot 'urdf' must be a file path"))
+        else:
+            path = os.path.join(base_dir, os.path.expanduser(robot.urdf))
+            problem = problem_with(path)  # "not found", "is a directory, not a regular file", ...
+            if problem is not None:
+                problems.append(
+                    Diagnostic(
+                        robot.where("urdf"),
+                        f"robot file '{robot.urdf}' {problem} (looked for {os.path.normpath(path)}); "
+                        f"paths are relative to the spec file's folder, or use a built-in robot: {', '.join(names)}",
+                    )
+                )
+    elif robot.builtin is None or builtin_robot(robot.builtin) is None:
+        problems.append(
+            Diagnostic(
+                robot.where("builtin"),
+                f"unknown robot {robot.builtin!r}; {one_of(str(robot.builtin), names)} (built-in), or {{urdf: path}}",
+            )
+        )
+    return problems
+
 
 # Pinocchio joint models with one position and one velocity coordinate, i.e. what URDF
 # "revolute" and "prismatic" joints become (axis-aligned or not). "continuous" joints become
@@ -174,14 +218,14 @@ def load_robot(
         default_armature = 0.0
         name = None
     elif spec.builtin is not None:
-        if spec.builtin not in BUILTIN_ROBOTS:
+        builtin = builtin_robot(spec.builtin)
+        if builtin is None:
             raise SpecError(
                 f"unknown built-in robot '{spec.builtin}'; built-in models: "
-                f"{', '.join(sorted(BUILTIN_ROBOTS))}, or give a URDF file as {{urdf: path/to/robot.urdf}}",
+                f"{', '.join(sorted(builtin_robot_names()))}, or give a URDF file as {{urdf: path/to/robot.urdf}}",
                 spec.loc,
             )
-        file_name, default_armature = BUILTIN_ROBOTS[spec.builtin]
-        path = robots_dir() / file_name
+        path, default_armature = builtin
         name = spec.builtin
     else:
         raise SpecError(_alternatives("no robot given"), spec.loc)
@@ -190,7 +234,7 @@ def load_robot(
 
 def _alternatives(problem: str) -> str:
     return (
-        f"{problem}; use a built-in model ({', '.join(sorted(BUILTIN_ROBOTS))}) "
+        f"{problem}; use a built-in model ({', '.join(sorted(builtin_robot_names()))}) "
         "or a URDF file given as {urdf: path/to/robot.urdf} (relative to the spec file)"
     )
 

@@ -1,8 +1,11 @@
-"""Consistency checks of a typed spec that need no robot model.
+"""The check pass of the spec layer: consistency of a typed spec, without a robot model.
 
-The loader runs these on what it read from YAML; Python users who build a :class:`Spec`
-with the constructors call :func:`check_spec` to get the same messages. Frame names and
-joint counts are checked later, when the spec is bound to a robot.
+One pass (:func:`spec_diagnostics`) for every spec, however it was built: the loader only
+reads YAML into records (and reports what it cannot read), then ``load_spec`` runs this
+pass; a :class:`Spec` built in Python gets the same messages from :func:`check_spec`. The
+names that later layers own (robot models, strategies) are checked by
+``taskdsl.pipeline.check``, which runs this pass too; frame names and joint counts are
+checked when the spec is bound to a robot.
 """
 
 from __future__ import annotations
@@ -10,7 +13,6 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
-import os
 import re
 from collections.abc import Iterable
 from typing import Any
@@ -18,29 +20,22 @@ from typing import Any
 import numpy as np
 
 from taskdsl.errors import Diagnostic, Location, SpecError
-from taskdsl.files import problem_with
+from taskdsl.spec.task_types import TASK_TYPES, frame_types
 from taskdsl.spec.types import (
     FORMAT_VERSION,
-    ROW_NAMES,
     SOLVERS,
-    STRATEGIES,
-    TASK_TYPES,
     ControllerSpec,
     DisturbanceSpec,
     GhcSpec,
     LimitsSpec,
     ObstacleSpec,
     ReversePrioritySpec,
-    RobotSpec,
     SceneSpec,
     Spec,
     TaskSpec,
     ToolSpec,
 )
 
-BUILTIN_ROBOTS = ("lwr4",)
-CARTESIAN_TYPES = ("position", "orientation", "pose", "wrench")
-JOINT_TYPES = ("joint_position", "joint_torque")
 OBSTACLE_TYPES = ("box", "plane")
 TOOL_TYPES = ("sphere", "box", "cylinder")
 # Number of `size` values of each tool shape, and what they mean.
@@ -80,39 +75,59 @@ def one_of(word: str, choices: Iterable[str]) -> str:
     return f"{hint[2:] + ' ' if hint else ''}allowed: {', '.join(choices)}"
 
 
+def by_position(diagnostics: Iterable[Diagnostic]) -> list[Diagnostic]:
+    """Diagnostics in file order (line, column); those without a location last."""
+
+    def order(diagnostic: Diagnostic) -> tuple[int, int, int]:
+        loc = diagnostic.location
+        return (0, loc.line, loc.col) if loc is not None else (1, 0, 0)
+
+    return sorted(diagnostics, key=order)
+
+
+def raise_if_any(diagnostics: Iterable[Diagnostic]) -> None:
+    """Raise one :class:`SpecError` with the diagnostics in file order, if there are any."""
+    ordered = by_position(diagnostics)
+    if ordered:
+        raise SpecError(ordered)
+
+
 def check_spec(spec: Spec) -> None:
     """Check a whole spec; raise one :class:`SpecError` listing every problem found.
 
     Raises:
-        SpecError: with one located diagnostic per problem.
+        SpecError: with one located diagnostic per problem, in file order.
     """
-    diagnostics = spec_diagnostics(spec)
-    if diagnostics:
-        raise SpecError(diagnostics)
+    raise_if_any(spec_diagnostics(spec))
 
 
 def spec_diagnostics(spec: Spec) -> list[Diagnostic]:
-    """Every problem of a spec, as a list (empty when the spec is consistent)."""
+    """Every problem of a spec, as a list (empty when the spec is consistent).
+
+    Nothing is said at ``spec.unloaded``: there the loader could not read the value (it
+    said so) and the record holds a default, so a message would be about the default. A
+    task whose type did not load is not checked at all (its rows and units are unknown).
+    """
     out = _Collector()
     if spec.version != FORMAT_VERSION:
         out.error(spec.loc, f"unsupported format version {spec.version!r}; this taskdsl reads version {FORMAT_VERSION}")
     if not isinstance(spec.name, str) or not IDENTIFIER.match(spec.name):
-        out.error(spec.loc, f"spec name must be {IDENTIFIER_RULE}, got {spec.name!r}")
+        out.error(spec.where("name"), f"spec name must be {IDENTIFIER_RULE}, got {spec.name!r}")
     if not spec.tasks:
-        out.error(spec.loc, "a spec needs at least one task under 'tasks'")
+        out.error(spec.where("tasks"), "a spec needs at least one task under 'tasks'")
     diagnostics = out.diagnostics
-    diagnostics += robot_diagnostics(spec.robot, spec.base_dir)
     diagnostics += controller_diagnostics(spec.controller)
     diagnostics += limits_diagnostics(spec.limits)
     for task in spec.tasks:
-        diagnostics += task_diagnostics(task)
-    diagnostics += gain_rate_diagnostics(spec)
+        if not spec.unloaded or task.where("type") not in spec.unloaded:
+            diagnostics += task_diagnostics(task)
     diagnostics += duplicate_name_diagnostics(spec.tasks, "task")
-    if spec.controller.ghc is not None:
-        diagnostics += ghc_task_diagnostics(spec.controller.ghc, spec.tasks)
     if spec.scene is not None:
         diagnostics += scene_diagnostics(spec.scene)
-    return diagnostics
+    if spec.controller.ghc is not None:  # needs the task names
+        diagnostics += ghc_task_diagnostics(spec.controller.ghc, spec.tasks)
+    diagnostics += gain_rate_diagnostics(spec)  # gains against the rate
+    return [d for d in diagnostics if d.location not in spec.unloaded] if spec.unloaded else diagnostics
 
 
 def gain_rate_diagnostics(spec: Spec) -> list[Diagnostic]:
@@ -165,39 +180,19 @@ def duplicate_name_diagnostics(records: Iterable[Any], what: str) -> list[Diagno
     return out.diagnostics
 
 
-def robot_diagnostics(robot: RobotSpec, base_dir: str) -> list[Diagnostic]:
-    """A known built-in model, or a URDF file that exists (relative paths: from ``base_dir``)."""
-    out = _Collector()
-    if robot.urdf is not None:
-        if not isinstance(robot.urdf, str) or not robot.urdf:
-            out.error(robot.where("urdf"), "robot 'urdf' must be a file path")
-        else:
-            path = os.path.join(base_dir, os.path.expanduser(robot.urdf))
-            problem = problem_with(path)  # "not found", "is a directory, not a regular file", ...
-            if problem is not None:
-                out.error(
-                    robot.where("urdf"),
-                    f"robot file '{robot.urdf}' {problem} (looked for {os.path.normpath(path)}); "
-                    f"paths are relative to the spec file's folder, or use a built-in robot: {', '.join(BUILTIN_ROBOTS)}",
-                )
-    elif robot.builtin not in BUILTIN_ROBOTS:
-        out.error(
-            robot.where("builtin"),
-            f"unknown robot {robot.builtin!r}; {one_of(str(robot.builtin), BUILTIN_ROBOTS)} (built-in), or {{urdf: path}}",
-        )
-    return out.diagnostics
-
-
 def controller_diagnostics(controller: ControllerSpec) -> list[Diagnostic]:
-    """Rate and stiffness positive, rho >= 0, known strategy and solver."""
+    """Rate and stiffness positive, rho >= 0, a strategy name, a known solver.
+
+    Which strategies exist is the levels registry's to say (``taskdsl.pipeline.check``).
+    """
     out = _Collector()
     _positive(out, controller, "rate", controller.rate, "controller rate (Hz)")
     _vector_all(out, controller, "stiffness", controller.stiffness, "controller stiffness (Nm/rad)", strict=True)
     _non_negative(out, controller, "regularization", controller.regularization, "controller regularization rho")
-    if controller.strategy not in STRATEGIES:
+    if not isinstance(controller.strategy, str) or not IDENTIFIER.match(controller.strategy):
         out.error(
             controller.where("strategy"),
-            f"unknown strategy {controller.strategy!r}; {one_of(str(controller.strategy), STRATEGIES)}",
+            f"controller strategy must be a strategy name, {IDENTIFIER_RULE}, got {controller.strategy!r}",
         )
     if controller.solver not in SOLVERS:
         out.error(
@@ -330,6 +325,11 @@ def limits_diagnostics(limits: LimitsSpec) -> list[Diagnostic]:
     return out.diagnostics
 
 
+def unknown_task_type(name: object, label: str) -> str:
+    """The message for a ``type:`` that is not in :data:`TASK_TYPES` (loader and check alike)."""
+    return f"unknown task type {name!r} in {label}; {one_of(str(name), TASK_TYPES)}"
+
+
 def task_row_names(task: TaskSpec) -> tuple[str, ...] | None:
     """Names of the task's rows after its subspace, if they can be named without the robot."""
     if task.subspace is None:
@@ -366,9 +366,7 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
     if not isinstance(task.name, str) or not IDENTIFIER.match(task.name):
         out.error(task.where("name"), f"task name must be {IDENTIFIER_RULE}, got {task.name!r}")
     if task.type not in TASK_TYPES:
-        out.error(
-            task.where("type"), f"unknown task type {task.type!r} in {label}; {one_of(str(task.type), TASK_TYPES)}"
-        )
+        out.error(task.where("type"), unknown_task_type(task.type, label))
         return out.diagnostics
     if isinstance(task.priority, bool) or not isinstance(task.priority, numbers.Integral) or task.priority < 1:
         out.error(
@@ -395,7 +393,7 @@ def task_diagnostics(task: TaskSpec) -> list[Diagnostic]:
 
 
 def _frame_diagnostics(out: _Collector, task: TaskSpec, label: str) -> None:
-    if task.type in CARTESIAN_TYPES:
+    if task.type in frame_types():
         if task.frame is None:
             out.error(
                 task.where("frame"),
@@ -406,7 +404,7 @@ def _frame_diagnostics(out: _Collector, task: TaskSpec, label: str) -> None:
     elif task.frame is not None:
         out.error(
             task.where("frame"),
-            f"'frame' is not used by the {task.type} {label}; only {', '.join(CARTESIAN_TYPES)} tasks take a frame",
+            f"'frame' is not used by the {task.type} {label}; only {', '.join(frame_types())} tasks take a frame",
         )
 
 
@@ -423,7 +421,7 @@ def _subspace_diagnostics(out: _Collector, task: TaskSpec, label: str) -> bool:
         if task.type == "expression":
             out.error(where, f"named subspace rows are not available for expression {label}; use an explicit matrix")
             return False
-        allowed = ROW_NAMES.get(task.type)
+        allowed = task.full_rows
         ok = True
         for index, name in enumerate(subspace):
             if allowed is not None and name not in allowed:

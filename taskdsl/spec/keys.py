@@ -6,7 +6,12 @@ order keys are written in) and the JSON Schema (the description of every key).
 
 from __future__ import annotations
 
-from taskdsl.spec.units import Dimension
+from taskdsl.spec.task_types import TASK_TYPES, frame_types
+
+
+def _choices(names: tuple[str, ...] | list[str]) -> str:
+    return ", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else "".join(names)
+
 
 # section -> key -> description. Order is the order of keys in dumped files.
 KEYS: dict[str, dict[str, str]] = {
@@ -26,7 +31,10 @@ KEYS: dict[str, dict[str, str]] = {
         "rate": "Control rate in Hz (e.g. 500 or '500 Hz'); the control period is T = 1/rate.",
         "stiffness": "Joint impedance stiffness K in Nm/rad: one value for all joints or one per joint.",
         "regularization": "Regularization rho >= 0 of the virtual joint velocities in each QP level.",
-        "strategy": "How the hierarchy is solved: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc.",
+        "strategy": (
+            "How the hierarchy is solved: the name of a registered strategy "
+            "(built in: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc)."
+        ),
         "solver": "QP solver of the generated controller: daqp.",
         "reverse_priority": "Settings of strategy reverse_priority: lambda, damping, threshold and the activation buffers.",
         "ghc": "Settings of strategy ghc: the priority matrix (pairwise priorities), its schedule over time, the Gram-Schmidt tolerance.",
@@ -64,9 +72,9 @@ KEYS: dict[str, dict[str, str]] = {
     },
     "task": {
         "name": "Unique task name (an identifier: letters, digits, _).",
-        "type": "Task type: joint_position, position, orientation, pose, wrench, joint_torque or expression.",
+        "type": f"Task type: {_choices(list(TASK_TYPES))}.",
         "priority": "Priority level, a positive integer; 1 is the highest. Tasks of equal priority share one level.",
-        "frame": "Robot frame of a position, orientation, pose or wrench task (e.g. tool).",
+        "frame": f"Robot frame of a {_choices(frame_types())} task (e.g. tool).",
         "subspace": (
             "Rows of the task to control: named rows (x y z / rx ry rz / fx fy fz tx ty tz / joint names) "
             "or an explicit matrix S whose rows are orthonormal directions. Default: all rows."
@@ -117,19 +125,3 @@ REQUIRED: dict[str, tuple[str, ...]] = {
     "disturbance": ("body",),
     "ghc_stage": ("at",),
 }
-
-# Unit kind of each row of a task's value (joint tasks: every joint).
-ROW_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
-    "joint_position": (Dimension.ANGLE,),
-    "position": (Dimension.LENGTH,) * 3,
-    "orientation": (Dimension.ANGLE,) * 3,
-    "pose": (Dimension.LENGTH,) * 3 + (Dimension.ANGLE,) * 3,
-    "wrench": (Dimension.FORCE,) * 3 + (Dimension.TORQUE,) * 3,
-    "joint_torque": (Dimension.TORQUE,),
-    "expression": (Dimension.ANY,),
-}
-
-
-def unique(dimensions: tuple[Dimension, ...]) -> tuple[Dimension, ...]:
-    """The distinct dimensions, in order."""
-    return tuple(dict.fromkeys(dimensions))

@@ -1,26 +1,38 @@
 """JSON Schema (draft 2020-12) of the spec format, for editors' YAML language servers.
 
-The schema is generated from the same key table the loader uses
-(:data:`taskdsl.spec.keys.KEYS`), so every key carries its description. It checks shapes
-and unit strings; the loader remains the authority for everything else (sizes that depend
-on the task type, min <= max, orthonormal subspaces, ...).
+The schema is generated from the same tables the loader uses (the keys of
+:data:`taskdsl.spec.keys.KEYS`, the task types of :data:`taskdsl.spec.task_types.TASK_TYPES`),
+so every key carries its description. It checks shapes and unit strings; the loader
+remains the authority for everything else (sizes that depend on the task type, min <= max,
+orthonormal subspaces, ...). The names of built-in robots belong to the model layer: the
+complete schema (``taskdsl schema``) is :func:`taskdsl.pipeline.json_schema`, which passes
+them in.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
-from taskdsl.spec.check import BUILTIN_ROBOTS, CARTESIAN_TYPES, OBSTACLE_TYPES, TOOL_TYPES
-from taskdsl.spec.keys import KEYS, REQUIRED, ROW_DIMENSIONS, unique
-from taskdsl.spec.types import FORMAT_VERSION, SOLVERS, STRATEGIES, TASK_TYPES
+from taskdsl.spec.check import OBSTACLE_TYPES, TOOL_TYPES
+from taskdsl.spec.keys import KEYS, REQUIRED
+from taskdsl.spec.task_types import TASK_TYPES, every_row_dimension
+from taskdsl.spec.types import FORMAT_VERSION, SOLVERS
 from taskdsl.spec.units import Dimension, describe_allowed, quantity_pattern
 
 SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 SCHEMA_ID = f"urn:taskdsl:spec:{FORMAT_VERSION}"
+_NAME = {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"}
 
 
-def json_schema() -> dict[str, Any]:
-    """The JSON Schema of a taskdsl spec file, as a JSON-serializable dict."""
+def json_schema(robots: Iterable[str] = ()) -> dict[str, Any]:
+    """The JSON Schema of a taskdsl spec file, as a JSON-serializable dict.
+
+    Args:
+        robots: the names of the built-in robot models (the model layer's list); empty:
+            any name is let through (the schema of the spec layer alone).
+    """
+    robot_names = list(robots)
     angle = (Dimension.ANGLE,)
     return {
         "$schema": SCHEMA_DIALECT,
@@ -34,10 +46,10 @@ def json_schema() -> dict[str, Any]:
             "spec",
             {
                 "taskdsl": {"const": FORMAT_VERSION},
-                "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+                "name": _NAME,
                 "robot": {
                     "anyOf": [
-                        {"type": "string", "enum": list(BUILTIN_ROBOTS)},
+                        {"type": "string", "enum": robot_names} if robot_names else _NAME,
                         _object("robot", {"urdf": {"type": "string", "minLength": 1}}),
                     ]
                 },
@@ -47,7 +59,7 @@ def json_schema() -> dict[str, Any]:
                         "rate": _quantity((Dimension.FREQUENCY,)),
                         "stiffness": _vector((Dimension.STIFFNESS,)),
                         "regularization": {"type": "number", "minimum": 0},
-                        "strategy": {"enum": list(STRATEGIES)},
+                        "strategy": _NAME,  # the levels registry has the list (pipeline.check)
                         "solver": {"enum": list(SOLVERS)},
                         "reverse_priority": _nullable(
                             _object(
@@ -172,7 +184,7 @@ def _nullable(schema: dict[str, Any]) -> dict[str, Any]:
 
 
 def _task() -> dict[str, Any]:
-    every_unit = unique(tuple(dim for dims in ROW_DIMENSIONS.values() for dim in dims))
+    every_unit = every_row_dimension()
     bound = _nullable(_vector(every_unit))
     number_rows = {
         "type": "array",
@@ -182,7 +194,7 @@ def _task() -> dict[str, Any]:
     task = _object(
         "task",
         {
-            "name": {"type": "string", "pattern": "^[A-Za-z_][A-Za-z0-9_]*$"},
+            "name": _NAME,
             "type": {"enum": list(TASK_TYPES)},
             "priority": {"type": "integer", "minimum": 1},
             "frame": {"type": ["string", "null"]},
@@ -203,15 +215,15 @@ def _task() -> dict[str, Any]:
     )
     # Per task type: the units its values take, and whether it needs a frame.
     rules = []
-    for task_type, dims in ROW_DIMENSIONS.items():
+    for task_type, described in TASK_TYPES.items():
         if task_type == "expression":
             rules.append({"if": _type_is(task_type), "then": {"required": ["expr"]}})
             continue
-        values = _nullable(_vector(unique(dims)))
+        values = _nullable(_vector(described.distinct_dimensions))
         then: dict[str, Any] = {
             "properties": {"target": {"anyOf": [{"const": "initial"}, values]}, "min": values, "max": values}
         }
-        if task_type in CARTESIAN_TYPES:
+        if described.needs_frame:
             then["required"] = ["frame"]
         rules.append({"if": _type_is(task_type), "then": then})
     task["allOf"] = rules

@@ -14,20 +14,11 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from taskdsl.errors import Location, SpecError
+from taskdsl.spec.task_types import task_type
 
 FORMAT_VERSION = 1
 
-TASK_TYPES = ("joint_position", "position", "orientation", "pose", "wrench", "joint_torque", "expression")
-STRATEGIES = ("cascade", "hqp", "reverse_priority", "ghc")
 SOLVERS = ("daqp",)
-
-# Named rows of each Cartesian task type (joint tasks use the robot's joint names).
-ROW_NAMES: dict[str, tuple[str, ...]] = {
-    "position": ("x", "y", "z"),
-    "orientation": ("rx", "ry", "rz"),
-    "pose": ("x", "y", "z", "rx", "ry", "rz"),
-    "wrench": ("fx", "fy", "fz", "tx", "ty", "tz"),
-}
 
 Vector = tuple[float, ...]
 Matrix = tuple[tuple[float, ...], ...]
@@ -405,7 +396,7 @@ class TaskSpec(_Located):
 
     Attributes:
         name: unique task name.
-        type: one of :data:`TASK_TYPES`.
+        type: a name of :data:`taskdsl.spec.task_types.TASK_TYPES`.
         priority: 1 is the highest task priority (joint safety bounds are above all tasks).
         frame: robot frame for Cartesian and wrench tasks.
         subspace: ``None`` (all rows), named rows (``("x", "z")`` or joint names), or an
@@ -437,8 +428,8 @@ class TaskSpec(_Located):
         # tuples the YAML loader produces so that a Python spec equals its YAML twin.
         for key in ("target", "min", "max"):
             object.__setattr__(self, key, as_vector(getattr(self, key)))
-        gain = as_matrix_or_vector(self.gain)
-        object.__setattr__(self, "gain", float(self.gain) if _is_real(self.gain) else gain)
+        gain: Any = self.gain
+        object.__setattr__(self, "gain", float(gain) if _is_real(gain) else as_matrix_or_vector(gain))
         subspace = _as_list(self.subspace)
         if isinstance(subspace, str):
             subspace = (subspace,)
@@ -454,12 +445,14 @@ class TaskSpec(_Located):
     @property
     def full_rows(self) -> tuple[str, ...] | None:
         """Row names of the full task space (``None`` for joint and expression tasks: robot-dependent)."""
-        return ROW_NAMES.get(self.type)
+        described = task_type(self.type)
+        return described.rows if described is not None else None
 
     @property
     def subspace_is_matrix(self) -> bool:
         """True if ``subspace`` is an explicit matrix (rows of numbers), not row names."""
-        return bool(self.subspace) and not isinstance(self.subspace[0], str)
+        subspace = self.subspace
+        return subspace is not None and len(subspace) > 0 and not isinstance(subspace[0], str)
 
     @property
     def dimension(self) -> int | None:
@@ -613,6 +606,9 @@ class Spec(_Located):
     source: str | None = field(default=None, compare=False)  # path of the spec file, if any
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
+    # Where the loader found a value it could not read (and reported): the check pass
+    # (taskdsl.spec.check) says nothing there, since the record holds a default instead.
+    unloaded: frozenset[Location] = field(default=frozenset(), compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "tasks", _tuple(self.tasks))

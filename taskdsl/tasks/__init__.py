@@ -1,4 +1,9 @@
-"""Stage 3: tasks bound to a robot, as symbolic values, Jacobians and velocity bounds."""
+"""Stage 3: tasks bound to a robot, as symbolic values, Jacobians and velocity bounds.
+
+One module per kind of task; each class registers itself (``@register("name")``) in
+:data:`TASK_CLASSES` under the name of the task type it implements, as described in
+:data:`taskdsl.spec.task_types.TASK_TYPES`. Importing this package imports every module.
+"""
 
 from __future__ import annotations
 
@@ -6,30 +11,28 @@ import casadi as ca
 
 from taskdsl.errors import Diagnostic, SpecError
 from taskdsl.model import Robot, SymbolicKinematics
+from taskdsl.spec.task_types import frame_types
 from taskdsl.spec.types import Spec, TaskSpec
-from taskdsl.tasks.base import ParameterTable, Task, TaskContext, TaskRows
-from taskdsl.tasks.cartesian import OrientationTask, PoseTask, PositionTask
-from taskdsl.tasks.expression import ExpressionTask, Quantities
-from taskdsl.tasks.joint import JointPositionTask, JointTorqueTask
-from taskdsl.tasks.wrench import WrenchTask
 
-TASK_CLASSES: dict[str, type[Task]] = {
-    "joint_position": JointPositionTask,
-    "joint_torque": JointTorqueTask,
-    "position": PositionTask,
-    "orientation": OrientationTask,
-    "pose": PoseTask,
-    "wrench": WrenchTask,
-    "expression": ExpressionTask,
-}
+# The task modules, one registration block each (importing them registers their classes).
+from taskdsl.tasks import cartesian, expression, joint, wrench  # noqa: F401
+from taskdsl.tasks.base import TASK_CLASSES, ParameterTable, Task, TaskContext, TaskRows, register
+from taskdsl.tasks.expression import Quantities
 
-FRAME_TASKS = ("position", "orientation", "pose", "wrench")
-
-__all__ = ["TASK_CLASSES", "ParameterTable", "Quantities", "Task", "TaskContext", "TaskRows", "bind_tasks"]
+__all__ = [
+    "TASK_CLASSES",
+    "ParameterTable",
+    "Quantities",
+    "Task",
+    "TaskContext",
+    "TaskRows",
+    "bind_tasks",
+    "register",
+]
 
 
 def _check_frame(task: TaskSpec, robot: Robot) -> None:
-    if task.type in FRAME_TASKS and task.frame not in robot.frame_names:
+    if task.type in frame_types() and task.frame not in robot.frame_names:
         raise SpecError(
             f"unknown frame '{task.frame}' in task '{task.name}'; available: {', '.join(robot.frame_names)}",
             task.where("frame"),

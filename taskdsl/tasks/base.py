@@ -14,13 +14,16 @@ that the compiled controller takes every step.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import casadi as ca
 import numpy as np
 
 from taskdsl.errors import SpecError
 from taskdsl.model import Robot, SymbolicKinematics
+from taskdsl.spec.task_types import TaskType, task_type
 from taskdsl.spec.types import TaskSpec
 
 # Bounds at or beyond this magnitude mean "unbounded on that side".
@@ -135,6 +138,8 @@ class Task:
     value with respect to q_v.
     """
 
+    #: The task type this class implements (set by :func:`register`).
+    description: TaskType
     row_names: tuple[str, ...] = ()
 
     def __init__(self, spec: TaskSpec, context: TaskContext) -> None:
@@ -335,3 +340,35 @@ def _row_label(row_names: tuple[str, ...], selection: np.ndarray, i: int) -> str
     if hits.size == 1 and abs(row[hits[0]] - 1.0) < 1e-12:
         return row_names[hits[0]]
     return f"s{i}"
+
+
+#: The task classes by the name of the task type they implement: the same names as
+#: :data:`taskdsl.spec.task_types.TASK_TYPES` (a test holds the two in step).
+TASK_CLASSES: dict[str, type[Task]] = {}
+
+_TaskClass = TypeVar("_TaskClass", bound=type[Task])
+
+
+def register(type_name: str) -> Callable[[_TaskClass], _TaskClass]:
+    """Class decorator: the decorated :class:`Task` implements the task type ``type_name``.
+
+    Raises:
+        ValueError: the type is not described in the spec layer's table, or already has a
+            class (a programming error, at import).
+    """
+
+    def add(cls: _TaskClass) -> _TaskClass:
+        described = task_type(type_name)
+        if described is None:
+            raise ValueError(f"task type '{type_name}' of {cls.__name__} is not in taskdsl.spec.task_types.TASK_TYPES")
+        if type_name in TASK_CLASSES:
+            raise ValueError(
+                f"task type '{type_name}' has two classes: {TASK_CLASSES[type_name].__name__}, {cls.__name__}"
+            )
+        cls.description = described
+        if described.rows is not None:
+            cls.row_names = described.rows
+        TASK_CLASSES[type_name] = cls
+        return cls
+
+    return add

@@ -17,8 +17,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from taskdsl.spec.types import ROW_NAMES
-from taskdsl.tasks.base import Task
+from taskdsl.tasks.base import Task, register
 
 
 def rotation_error(rotation: ca.SX, reference: ca.SX) -> ca.SX:
@@ -46,10 +45,10 @@ def exp_rotation(vector) -> np.ndarray:
 class _FrameTask(Task):
     def __init__(self, spec, context):
         super().__init__(spec, context)
-        self.row_names = ROW_NAMES[spec.type]
         self.frame = spec.frame
 
 
+@register("position")
 class PositionTask(_FrameTask):
     """sigma = p(q_v) (world), A = J_v."""
 
@@ -77,6 +76,7 @@ class _OrientationPart:
         return [(f"{self.spec.name}.reference", ca.vec(self._rotation))]
 
 
+@register("orientation")
 class OrientationTask(_OrientationPart, _FrameTask):
     """sigma = rotation vector of R(q_v) R_ref^T, A = J_w."""
 
@@ -100,6 +100,7 @@ class OrientationTask(_OrientationPart, _FrameTask):
         return ca.SX.zeros(3)
 
 
+@register("pose")
 class PoseTask(_OrientationPart, _FrameTask):
     """sigma = [p(q_v); rotation vector of R(q_v) R_ref^T], A = J (world aligned)."""
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from taskdsl.errors import SpecError
-from taskdsl.tasks.base import Task
+from taskdsl.tasks.base import Task, register
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z_0-9]*)|(?P<op>[-+*/^().,\[\]]))"
@@ -261,6 +261,7 @@ class _Parser:
         return _UNARY[name](args[0]) if wanted == 1 else _BINARY[name](*args)
 
 
+@register("expression")
 class ExpressionTask(Task):
     """A task whose value is a user formula; A = d sigma / d q_v by ``casadi.jacobian``."""
 

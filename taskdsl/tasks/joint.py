@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import casadi as ca
 
-from taskdsl.tasks.base import Task
+from taskdsl.tasks.base import Task, register
 
 
+@register("joint_position")
 class JointPositionTask(Task):
     """sigma = q_v, A = I (rows named by the robot's joints)."""
 
@@ -21,6 +22,7 @@ class JointPositionTask(Task):
         return ca.SX.eye(self.context.robot.nq)
 
 
+@register("joint_torque")
 class JointTorqueTask(Task):
     """Static joint torque of the impedance, sigma = tau = K (q_v - q), A = K."""
 

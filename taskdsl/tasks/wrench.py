@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import casadi as ca
 
-from taskdsl.spec.types import ROW_NAMES
-from taskdsl.tasks.base import Task
+from taskdsl.tasks.base import Task, register
 
 DAMPING = 1e-3
 
 
+@register("wrench")
 class WrenchTask(Task):
-    row_names = ROW_NAMES["wrench"]
+    """h = (J^T)^+ K (q_v - q) at the task's frame (rows fx fy fz tx ty tz), A = (J^T)^+ K."""
 
     def _map(self) -> ca.SX:
         jacobian = self.context.kinematics.jacobian(self.spec.frame, self.context.q)

@@ -22,7 +22,7 @@ import pytest
 from taskdsl import pipeline
 from taskdsl.codegen.emit import c_string
 from taskdsl.errors import SpecError
-from taskdsl.spec.types import STRATEGIES
+from taskdsl.levels import STRATEGIES
 
 FIXTURE = Path(__file__).resolve().parent.parent / "model" / "fixtures" / "three_link.urdf"
 MARKER = "PWN"  # in every hostile name, so that any copy of one in the C can be found

@@ -18,8 +18,8 @@ import pytest
 from taskdsl.errors import Location, SpecError
 from taskdsl.files import check_user_file, problem_with, read_user_file
 from taskdsl.model import load_robot
+from taskdsl.model.robot import robot_diagnostics
 from taskdsl.spec import load_spec
-from taskdsl.spec.check import robot_diagnostics
 from taskdsl.spec.load import MAX_BYTES
 from taskdsl.spec.types import RobotSpec
 

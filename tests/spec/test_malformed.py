@@ -12,8 +12,8 @@ from typing import NamedTuple
 
 import pytest
 
+from taskdsl import pipeline
 from taskdsl.errors import SpecError
-from taskdsl.spec import loads_spec
 
 
 class Case(NamedTuple):
@@ -369,8 +369,9 @@ CASES = [
 
 
 def diagnostics_of(text: str | bytes) -> list[str]:
+    # Through the whole check pass: robot and strategy names are the model's and the levels' to check.
     with pytest.raises(SpecError) as caught:
-        loads_spec(text, "case.yaml")
+        pipeline.loads(text, "case.yaml")
     return [str(diagnostic) for diagnostic in caught.value.diagnostics]
 
 

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from spec_fixtures import SHIPPED_SPECS
 
-from taskdsl.spec import json_schema
+from taskdsl.pipeline import json_schema
 from taskdsl.spec.keys import KEYS
 
 
