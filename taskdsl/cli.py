@@ -110,8 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     try:
         from taskdsl.sim.cli import add_sim_parser
     except ImportError:  # the simulation layer is optional at import time
-        add_sim_parser = None
-    if add_sim_parser is not None:
+        pass
+    else:
         add_sim_parser(sub)
     return parser
 

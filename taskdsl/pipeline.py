@@ -216,7 +216,8 @@ class Validation:
         h = self.hierarchy
         return (
             f"{self.spec.source or self.spec.name}: ok: '{self.spec.name}', {len(self.spec.tasks)} tasks in "
-            f"{len(h.levels)} levels ({h.rows} rows), robot {self.robot.name} ({h.n} joints), strategy {h.strategy.name}"
+            f"{len(h.levels)} levels ({h.rows} rows), robot {self.robot.name} ({h.n} joints), strategy "
+            f"{h.strategy.name}"
         )
 
     def describe(self) -> str:

@@ -41,6 +41,10 @@ from taskdsl.errors import ToolchainError
 from taskdsl.model.robot import MAX_JOINTS, MAX_LINKS
 from taskdsl.resources import NO_MANIFEST, build_once, cache_dir, codegen_dir, damage, read_verified
 
+# The stubs of pinocchio and casadi do not declare their versions (the cache key and messages need them).
+PIN_VERSION: str = getattr(pin, "__version__", "unknown")
+CASADI_VERSION: str = getattr(casadi, "__version__", "unknown")
+
 # The flags FACTS.md verified for the pin 4.1 and casadi 3.8 wheels: Pinocchio's headers need
 # the larger Boost.MPL/Fusion limits; the build is dominated by
 # the C++ front end (about 2 min on this kind of machine; -O0 is no faster).
@@ -160,7 +164,7 @@ def bridge_key() -> str:
     """Cache key of the bridge executable: its source, the pin and casadi versions, the flags."""
     h = hashlib.sha256()
     h.update((codegen_dir() / "bridge" / BRIDGE_SOURCE).read_bytes())
-    for part in (pin.__version__, casadi.__version__, CXX, *CXXFLAGS, *LIBS):
+    for part in (PIN_VERSION, CASADI_VERSION, CXX, *CXXFLAGS, *LIBS):
         h.update(b"\0" + part.encode())
     return h.hexdigest()[:16]
 
@@ -210,7 +214,7 @@ def _check_toolchain() -> None:
     header = prefix / "include" / "pinocchio" / "autodiff" / "casadi.hpp"
     if not header.is_file() or not (casadi_dir / "include" / "casadi").is_dir():
         raise ToolchainError(
-            f"the installed pin {pin.__version__} / casadi {casadi.__version__} wheels lack the C++ "
+            f"the installed pin {PIN_VERSION} / casadi {CASADI_VERSION} wheels lack the C++ "
             f"headers the bridge needs (looked for {header}); install the versions taskdsl pins: "
             "pip install 'pin==4.1.0' 'casadi==3.8.2'"
         )

@@ -292,7 +292,8 @@ def _load_urdf(path: Path, name: str | None, armature: float | Sequence[float], 
         arm = np.full(model.nq, float(arm))
     if arm.shape != (model.nq,) or np.any(arm < 0) or not np.all(np.isfinite(arm)):
         raise SpecError(
-            f"armature must be a non-negative scalar or {model.nq} values (one per joint); got {np.asarray(armature).tolist()}",
+            f"armature must be a non-negative scalar or {model.nq} values (one per joint); got "
+            f"{np.asarray(armature).tolist()}",
             loc,
         )
     model.armature = arm

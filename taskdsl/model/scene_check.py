@@ -67,7 +67,8 @@ def scene_robot_diagnostics(spec: Spec, robot: Robot, control_rate: float | None
             out.append(
                 Diagnostic(
                     where(obstacle, "name", scene_loc),
-                    f"obstacle name '{obstacle.name}' is taken by the scene or the robot ({', '.join(taken)}); choose another",
+                    f"obstacle name '{obstacle.name}' is taken by the scene or the robot ({', '.join(taken)}); "
+                    "choose another",
                 )
             )
     for disturbance in scene.disturbances:

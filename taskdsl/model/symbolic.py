@@ -8,12 +8,16 @@ one expression graph that code generation can differentiate and emit as a whole.
 
 from __future__ import annotations
 
+from typing import Any, TypeVar, cast
+
 import casadi
 
 from taskdsl.model.bridge import robot_functions
 from taskdsl.model.robot import Robot, UnknownFrameError
 
 Symbolic = casadi.SX | casadi.MX | casadi.DM
+# The kind of q, which is the kind of every result (SX in, SX out).
+S = TypeVar("S", casadi.SX, casadi.MX, casadi.DM)
 
 
 class SymbolicKinematics:
@@ -43,7 +47,7 @@ class SymbolicKinematics:
     def __repr__(self) -> str:
         return f"SymbolicKinematics(robot={self._robot_name!r}, nq={self.nq})"
 
-    def placement(self, frame: str, q: Symbolic) -> tuple[Symbolic, Symbolic, Symbolic]:
+    def placement(self, frame: str, q: S) -> tuple[S, S, S]:
         """Position (3x1), rotation (3x3) and Jacobian (6 x nq) of a frame from one call.
 
         Raises:
@@ -57,15 +61,15 @@ class SymbolicKinematics:
         p, rot, jac = fn(self._column(q))
         return p, rot, jac
 
-    def position(self, frame: str, q: Symbolic) -> Symbolic:
+    def position(self, frame: str, q: S) -> S:
         """World position of the frame's origin, m, (3, 1)."""
         return self.placement(frame, q)[0]
 
-    def rotation(self, frame: str, q: Symbolic) -> Symbolic:
+    def rotation(self, frame: str, q: S) -> S:
         """Rotation world_R_frame (columns: the frame's axes in world coordinates), (3, 3)."""
         return self.placement(frame, q)[1]
 
-    def jacobian(self, frame: str, q: Symbolic) -> Symbolic:
+    def jacobian(self, frame: str, q: S) -> S:
         """Frame Jacobian in LOCAL_WORLD_ALIGNED, (6, nq): rows [linear v; angular w].
 
         v is the velocity of the frame's origin and w its angular velocity, both in world
@@ -73,20 +77,20 @@ class SymbolicKinematics:
         """
         return self.placement(frame, q)[2]
 
-    def gravity(self, q: Symbolic) -> Symbolic:
+    def gravity(self, q: S) -> S:
         """Generalized gravity g(q), Nm, (nq, 1): the torque that holds the arm still at q."""
         return self._gravity(self._column(q))
 
-    def mass_matrix(self, q: Symbolic) -> Symbolic:
+    def mass_matrix(self, q: S) -> S:
         """Joint-space mass matrix M(q) including armature, kg m^2, (nq, nq), symmetric."""
         return self._mass_matrix(self._column(q))
 
-    def _column(self, q: Symbolic) -> Symbolic:
-        if not isinstance(q, (casadi.SX, casadi.MX, casadi.DM)):
-            q = casadi.DM(q)
-        if q.numel() != self.nq or (q.size1() != 1 and q.size2() != 1):
-            raise ValueError(f"q must have {self.nq} elements (one per joint); got shape {q.shape}")
-        return casadi.reshape(q, self.nq, 1)
+    def _column(self, q: S) -> S:
+        # Untyped callers may pass numbers or lists: they become DM.
+        value: Any = q if isinstance(q, (casadi.SX, casadi.MX, casadi.DM)) else casadi.DM(q)
+        if value.numel() != self.nq or (value.size1() != 1 and value.size2() != 1):
+            raise ValueError(f"q must have {self.nq} elements (one per joint); got shape {value.shape}")
+        return cast(S, casadi.reshape(value, self.nq, 1))
 
 
 _CACHE: dict[str, SymbolicKinematics] = {}

@@ -157,8 +157,8 @@ def gain_rate_diagnostics(spec: Spec) -> list[Diagnostic]:
             out.error(
                 task.where("gain"),
                 f"gain of task '{task.name}' ({largest:g} 1/s) is too high for the control rate {rate:g} Hz: each step "
-                f"moves the task gain/rate = {largest / rate:g} of its distance to the bounds, and above 2 it diverges; "
-                f"use at most {2 * rate:g} 1/s (a fraction of the rate in practice)",
+                f"moves the task gain/rate = {largest / rate:g} of its distance to the bounds, and above 2 it "
+                f"diverges; use at most {2 * rate:g} 1/s (a fraction of the rate in practice)",
             )
     return out.diagnostics
 
@@ -220,7 +220,8 @@ def ghc_diagnostics(settings: GhcSpec) -> list[Diagnostic]:
         ):
             out.error(
                 relation.where("alpha"),
-                f"ghc alpha of '{relation.tasks[0]} > {relation.tasks[1]}' must be in [0, 1] (1: strictly higher, 0: strictly lower), got {relation.alpha:g}",
+                f"ghc alpha of '{relation.tasks[0]} > {relation.tasks[1]}' must be in [0, 1] (1: strictly higher, 0: "
+                f"strictly lower), got {relation.alpha:g}",
             )
     end = -math.inf
     for index, stage in enumerate(stages, start=1):
@@ -229,7 +230,8 @@ def ghc_diagnostics(settings: GhcSpec) -> list[Diagnostic]:
         if timed and stage.at < end:
             out.error(
                 stage.where("at"),
-                f"ghc schedule entry {index} starts at {stage.at:g} s, before the previous transition ends ({end:g} s); transitions must not overlap",
+                f"ghc schedule entry {index} starts at {stage.at:g} s, before the previous transition ends ({end:g} "
+                "s); transitions must not overlap",
             )
         if timed:
             end = max(end, stage.at + stage.duration)
@@ -256,7 +258,8 @@ def ghc_task_diagnostics(settings: GhcSpec, tasks: Iterable[TaskSpec]) -> list[D
                 if known(name, relation.loc) and name not in present:
                     out.error(
                         relation.loc,
-                        f"{what}: task '{name}' is absent or removed at this point; insert it first (or in the same schedule entry)",
+                        f"{what}: task '{name}' is absent or removed at this point; insert it first (or in the same "
+                        "schedule entry)",
                     )
 
     for name in settings.absent:
@@ -291,7 +294,8 @@ def reverse_priority_diagnostics(settings: ReversePrioritySpec) -> list[Diagnost
     ):
         out.error(
             settings.where("lambda"),
-            f"reverse_priority lambda must be in [0, 1] (0: no minimum variation, 0.9 in the paper), got {settings.lambda_:g}",
+            "reverse_priority lambda must be in [0, 1] (0: no minimum variation, 0.9 in the paper), got "
+            f"{settings.lambda_:g}",
         )
     _non_negative(out, settings, "damping", settings.damping, "reverse_priority damping (mu_max)")
     _positive(out, settings, "threshold", settings.threshold, "reverse_priority threshold (epsilon)")
@@ -336,7 +340,7 @@ def task_row_names(task: TaskSpec) -> tuple[str, ...] | None:
         return task.full_rows
     if task.subspace_is_matrix:
         return None
-    return tuple(task.subspace)
+    return tuple(str(name) for name in task.subspace)
 
 
 def _size_phrase(task: TaskSpec) -> tuple[set[int], str] | None:
@@ -351,7 +355,7 @@ def _size_phrase(task: TaskSpec) -> tuple[set[int], str] | None:
     sizes = {1, full_size} | ({sub_size} if sub_size else set())
     parts = [f"{full_size} values" + (f" ({', '.join(full)})" if full else "")]
     if sub_size is not None and sub_size != full_size:
-        names = "" if task.subspace_is_matrix else f" ({', '.join(task.subspace)})"
+        names = "" if task.subspace_is_matrix else f" ({', '.join(map(str, task.subspace or ()))})"
         parts.append(f"{sub_size}{names}")
     if 1 not in (full_size, sub_size):
         parts.append("1")
@@ -410,7 +414,7 @@ def _frame_diagnostics(out: _Collector, task: TaskSpec, label: str) -> None:
 
 def _subspace_diagnostics(out: _Collector, task: TaskSpec, label: str) -> bool:
     """Check the subspace; True if the later size checks can rely on it."""
-    subspace = task.subspace
+    subspace: Any = task.subspace  # checked here: not yet known to be of its declared type
     if subspace is None:
         return True
     where = task.where("subspace")
@@ -485,8 +489,8 @@ def _bounds_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok
         if value is None or (key == "target" and value == "initial"):
             continue
         if isinstance(value, str):
-            allowed = "'initial' or numbers" if key == "target" else "numbers"
-            out.error(task.where(key), f"'{key}' of {label} must be {allowed}, got {value!r}")
+            kinds = "'initial' or numbers" if key == "target" else "numbers"
+            out.error(task.where(key), f"'{key}' of {label} must be {kinds}, got {value!r}")
             continue
         if not _vector_finite(out, task, key, value, f"'{key}' of {label}"):
             continue
@@ -505,7 +509,7 @@ def _bounds_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok
 
 
 def _gain_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok: bool) -> None:
-    gain = task.gain
+    gain: Any = task.gain  # checked here: not yet known to be of its declared type
     where = task.where("gain")
     rows = task.dimension if subspace_ok else None
     if task.type == "expression" and task.subspace is None:

@@ -36,36 +36,73 @@ KEYS: dict[str, dict[str, str]] = {
             "(built in: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc)."
         ),
         "solver": "QP solver of the generated controller: daqp.",
-        "reverse_priority": "Settings of strategy reverse_priority: lambda, damping, threshold and the activation buffers.",
-        "ghc": "Settings of strategy ghc: the priority matrix (pairwise priorities), its schedule over time, the Gram-Schmidt tolerance.",
+        "reverse_priority": (
+            "Settings of strategy reverse_priority: lambda, damping, threshold and the activation buffers."
+        ),
+        "ghc": (
+            "Settings of strategy ghc: the priority matrix (pairwise priorities), its schedule over time, the "
+            "Gram-Schmidt tolerance."
+        ),
     },
     "ghc": {
-        "tolerance": "Gram-Schmidt tolerance epsilon > 0 of the generalized projectors (Liu et al., Algorithm 2): a row whose remainder is shorter is dependent. Default 1e-6.",
+        "tolerance": (
+            "Gram-Schmidt tolerance epsilon > 0 of the generalized projectors (Liu et al., Algorithm 2): a row whose "
+            "remainder is shorter is dependent. Default 1e-6."
+        ),
         "priorities": (
             "Pairwise priorities over the tasks' priority numbers: 'a > b > c' (strict, alpha = 1 / 0), "
-            "{'a > b': alpha} (soft: alpha_ba = alpha, alpha_ab = 1 - alpha, alpha in [0, 1]) or 'a = b' (weighted, alpha = 0 both ways)."
+            "{'a > b': alpha} (soft: alpha_ba = alpha, alpha_ab = 1 - alpha, alpha in [0, 1]) or 'a = b' (weighted, "
+            "alpha = 0 both ways)."
         ),
         "absent": "Tasks that start removed (alpha_ii = 1), for the schedule to insert.",
-        "schedule": "Priority changes over time, in order: each {at, duration, priorities, insert, remove}, smoothed by eq. (20).",
+        "schedule": (
+            "Priority changes over time, in order: each {at, duration, priorities, insert, remove}, smoothed by eq. "
+            "(20)."
+        ),
     },
     "ghc_stage": {
         "at": "Start of the transition (a time, e.g. '4 s').",
         "duration": "Length of the transition (a time >= 0; 0 switches at once). Default 1 s.",
-        "priorities": "Pairwise priorities that hold after the transition (same forms as controller.ghc.priorities); other pairs keep their values.",
+        "priorities": (
+            "Pairwise priorities that hold after the transition (same forms as controller.ghc.priorities); other "
+            "pairs keep their values."
+        ),
         "insert": "Tasks inserted by this transition (alpha_ii 1 -> 0).",
         "remove": "Tasks removed by this transition (alpha_ii 0 -> 1; no task stays projected below them).",
     },
     "reverse_priority": {
-        "lambda": "Minimum-variation factor in [0, 1] (Flacco & De Luca, eq. 15): the recursion starts from lambda times the previous command. Default 0.9.",
-        "damping": "Damping factor mu_max >= 0 at a singularity (eq. 7); the paper's mu^2 = 0.1 is 0.316. 0 disables damping. Default 0.05.",
+        "lambda": (
+            "Minimum-variation factor in [0, 1] (Flacco & De Luca, eq. 15): the recursion starts from lambda times "
+            "the previous command. Default 0.9."
+        ),
+        "damping": (
+            "Damping factor mu_max >= 0 at a singularity (eq. 7); the paper's mu^2 = 0.1 is 0.316. 0 disables "
+            "damping. Default 0.05."
+        ),
         "threshold": "Singular values below this epsilon > 0 are damped (eq. 7). Default 0.01.",
-        "activation_buffer": "Activation buffer beta_P > 0 of the range tasks' bounds (eq. 21), in the units of the task values. Default 0.1.",
-        "deactivation_buffer": "Deactivation buffer beta_V > 0 on the nominal task velocity (eq. 22), in task units per second. Default 0.1.",
-        "joint_buffer": "Deactivation buffer beta_V > 0 of the joint safety velocity bounds, an angular velocity (e.g. '5 deg/s'). Default: per joint min(0.1 rad/s, a_max T / 2) from the acceleration limit and the period; it must be below a_max T (a wider one acts on every smooth command and can make the loop diverge).",
-        "blend": "true: a partly active constraint enters the stages above it in proportion to its activation h (continuous command); false: fully once h > 0, as in the paper (only lambda smooths). Default true.",
+        "activation_buffer": (
+            "Activation buffer beta_P > 0 of the range tasks' bounds (eq. 21), in the units of the task values. "
+            "Default 0.1."
+        ),
+        "deactivation_buffer": (
+            "Deactivation buffer beta_V > 0 on the nominal task velocity (eq. 22), in task units per second. Default "
+            "0.1."
+        ),
+        "joint_buffer": (
+            "Deactivation buffer beta_V > 0 of the joint safety velocity bounds, an angular velocity (e.g. '5 "
+            "deg/s'). Default: per joint min(0.1 rad/s, a_max T / 2) from the acceleration limit and the period; it "
+            "must be below a_max T (a wider one acts on every smooth command and can make the loop diverge)."
+        ),
+        "blend": (
+            "true: a partly active constraint enters the stages above it in proportion to its activation h "
+            "(continuous command); false: fully once h > 0, as in the paper (only lambda smooths). Default true."
+        ),
     },
     "limits": {
-        "position": "Joint position bounds [lower, upper] (angles; each a number or a per-joint list), or one number for +-value.",
+        "position": (
+            "Joint position bounds [lower, upper] (angles; each a number or a per-joint list), or one number for "
+            "+-value."
+        ),
         "velocity": "Joint velocity limit (symmetric), angular velocity: one value or one per joint, e.g. '20 deg/s'.",
         "acceleration": "Joint acceleration limit (symmetric), e.g. '1000 deg/s^2': one value or one per joint.",
         "torque": "Joint torque limit (symmetric) in Nm: one value or one per joint.",

@@ -15,7 +15,6 @@ from typing import Any
 
 from yaml import MappingNode, Node, ScalarNode, SequenceNode
 
-from taskdsl.errors import Location
 from taskdsl.spec.check import IDENTIFIER
 from taskdsl.spec.keys import KEYS
 from taskdsl.spec.task_types import TASK_TYPES
@@ -36,7 +35,7 @@ from taskdsl.spec.types import (
     ToolSpec,
 )
 from taskdsl.spec.units import Dimension
-from taskdsl.spec.yaml_intake import NodeReader, Pair, Reader
+from taskdsl.spec.yaml_intake import NodeReader, Reader, all_read
 
 
 class SpecReader(NodeReader):
@@ -65,7 +64,8 @@ class SpecReader(NodeReader):
                 shown = node.value if isinstance(node, ScalarNode) else self.describe(node)
                 self.error(
                     node,
-                    f"unsupported format version {shown}; this taskdsl reads version {FORMAT_VERSION} (taskdsl: {FORMAT_VERSION})",
+                    f"unsupported format version {shown}; this taskdsl reads version {FORMAT_VERSION} (taskdsl: "
+                    f"{FORMAT_VERSION})",
                 )
         field_locs = {key: self.loc(value) for key, (_, value) in entries.items()}
         failed: set[str] = set()
@@ -185,16 +185,14 @@ class SpecReader(NodeReader):
         if self.is_null(node):
             return ()
         items = node.value if isinstance(node, SequenceNode) else [node]
-        names = [self.string(item, f"{what} (task names)") for item in items]
-        return None if any(name is None for name in names) else tuple(names)
+        return all_read([self.string(item, f"{what} (task names)") for item in items])
 
     def _relations(self, node: Node, what: str) -> tuple[PriorityRelation, ...] | None:
         """A list of 'a > b > c', 'a = b' or {'a > b': alpha} items (one item alone is a list too)."""
         if self.is_null(node):
             return ()
         items = node.value if isinstance(node, SequenceNode) else [node]
-        relations = [self._relation(item, what) for item in items]
-        return None if any(r is None for r in relations) else tuple(relations)
+        return all_read([self._relation(item, what) for item in items])
 
     def _relation(self, node: Node, what: str) -> PriorityRelation | None:
         forms = "'a > b > c' (strict), 'a = b' (weighted) or {'a > b': alpha} (soft, alpha in [0, 1])"
@@ -239,7 +237,8 @@ class SpecReader(NodeReader):
         if not isinstance(node, SequenceNode):
             self.error(
                 node,
-                f"ghc schedule must be a list of {{at, duration, priorities, insert, remove}}, got {self.describe(node)}",
+                f"ghc schedule must be a list of {{at, duration, priorities, insert, remove}}, got "
+                f"{self.describe(node)}",
             )
             return None
         return tuple(self._stage(item, index) for index, item in enumerate(node.value, start=1))
@@ -291,7 +290,8 @@ class SpecReader(NodeReader):
             count = f"{len(node.value)} values" if isinstance(node, SequenceNode) else self.describe(node)
             self.error(
                 node,
-                f"position limits: expected a pair [lower, upper] (each a number or a per-joint list) or one number for +-value, got {count}",
+                "position limits: expected a pair [lower, upper] (each a number or a per-joint list) or one number "
+                f"for +-value, got {count}",
             )
             return None
         lower = self.vector(node.value[0], Dimension.ANGLE, "lower position limit")

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
-from yaml.constructor import SafeConstructor
-from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+from yaml import MappingNode, Node, ScalarNode, SequenceNode
 
 from taskdsl.errors import Diagnostic, Location
 from taskdsl.spec.check import one_of
@@ -26,6 +25,14 @@ from taskdsl.spec.units import Dimension, UnitError, describe_value, parse_quant
 
 Pair = tuple[Node, Node]  # (key node, value node)
 Reader = Callable[[Node], Any]  # reads one key's value node
+T = TypeVar("T")
+
+
+def all_read(values: list[T | None]) -> tuple[T, ...] | None:
+    """The values as a tuple, or ``None`` if one of them did not read (and was reported)."""
+    read = [value for value in values if value is not None]
+    return tuple(read) if len(read) == len(values) else None
+
 
 MAX_NODES = 100_000
 # Upper bound on a spec file's size (the shipped ones have about 2 kB).
@@ -57,7 +64,7 @@ class NodeReader:
         self.filename = filename
         self.diagnostics: list[Diagnostic] = []
         self.unloaded: set[Location] = set()
-        self._constructor = SafeConstructor()
+        self._constructor = yaml.constructor.SafeConstructor()
 
     # -- text to nodes ---------------------------------------------------------------------
 
@@ -136,7 +143,8 @@ class NodeReader:
             if root is not None and "<<" in text and self._expands_too_far(root):
                 self.error(
                     self.loc(root),
-                    f"the YAML expands to more than {MAX_NODES} values through anchors, aliases and merge keys; write the spec out",
+                    f"the YAML expands to more than {MAX_NODES} values through anchors, aliases and merge keys; "
+                    "write the spec out",
                 )
                 return None
             return root
@@ -225,7 +233,8 @@ class NodeReader:
             if key not in entries:
                 self.error(
                     node,
-                    f"{what} is missing the required key '{key}' ({allowed[key][0].lower()}{allowed[key][1:].rstrip('.')})",
+                    f"{what} is missing the required key '{key}' "
+                    f"({allowed[key][0].lower()}{allowed[key][1:].rstrip('.')})",
                 )
         return entries
 
@@ -273,7 +282,7 @@ class NodeReader:
                 self.error(item, f"{what} must be a list of numbers, but one item is {self.describe(item)}")
                 return None
             values.append(self.number(item, item_dims, what))
-        return None if any(v is None for v in values) else tuple(values)
+        return all_read(values)
 
     def boolean(self, node: Node, what: str) -> bool | None:
         if isinstance(node, ScalarNode) and node.tag == "tag:yaml.org,2002:bool":

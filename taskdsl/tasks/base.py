@@ -180,7 +180,8 @@ class Task:
             for name in subspace:
                 if name not in self.row_names:
                     raise self.error(
-                        f"unknown row '{name}' in subspace of task '{self.spec.name}'; allowed: {', '.join(self.row_names)}",
+                        f"unknown row '{name}' in subspace of task '{self.spec.name}'; allowed: "
+                        f"{', '.join(self.row_names)}",
                         "subspace",
                     )
                 rows.append(self.row_names.index(name))
@@ -188,7 +189,8 @@ class Task:
         matrix = np.array(subspace, dtype=float)
         if matrix.ndim != 2 or matrix.shape[1] != m:
             raise self.error(
-                f"subspace matrix of task '{self.spec.name}' must have {m} columns (rows {', '.join(self.row_names)}), got shape {matrix.shape}",
+                f"subspace matrix of task '{self.spec.name}' must have {m} columns (rows "
+                f"{', '.join(self.row_names)}), got shape {matrix.shape}",
                 "subspace",
             )
         return matrix
@@ -340,6 +342,16 @@ def _row_label(row_names: tuple[str, ...], selection: np.ndarray, i: int) -> str
     if hits.size == 1 and abs(row[hits[0]] - 1.0) < 1e-12:
         return row_names[hits[0]]
     return f"s{i}"
+
+
+class FrameTask(Task):
+    """Base of the tasks of one robot frame (``frame:``; the check pass requires it for their types)."""
+
+    def __init__(self, spec: TaskSpec, context: TaskContext) -> None:
+        super().__init__(spec, context)
+        if spec.frame is None:  # only a spec that skipped pipeline.check gets here
+            raise self.error(f"{spec.type} task '{spec.name}' needs 'frame'", "frame")
+        self.frame: str = spec.frame
 
 
 #: The task classes by the name of the task type they implement: the same names as

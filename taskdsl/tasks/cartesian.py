@@ -17,7 +17,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from taskdsl.tasks.base import Task, register
+from taskdsl.tasks.base import FrameTask, register
 
 
 def rotation_error(rotation: ca.SX, reference: ca.SX) -> ca.SX:
@@ -42,14 +42,8 @@ def exp_rotation(vector) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * skew + (1 - np.cos(angle)) * skew @ skew
 
 
-class _FrameTask(Task):
-    def __init__(self, spec, context):
-        super().__init__(spec, context)
-        self.frame = spec.frame
-
-
 @register("position")
-class PositionTask(_FrameTask):
+class PositionTask(FrameTask):
     """sigma = p(q_v) (world), A = J_v."""
 
     def compute_value(self) -> ca.SX:
@@ -59,7 +53,7 @@ class PositionTask(_FrameTask):
         return self.context.kinematics.jacobian(self.frame, self.context.q_v)[:3, :]
 
 
-class _OrientationPart:
+class _OrientationPart(FrameTask):
     """The reference-rotation parameter shared by orientation and pose tasks."""
 
     def _reference(self, target_rotation) -> ca.SX:
@@ -77,14 +71,15 @@ class _OrientationPart:
 
 
 @register("orientation")
-class OrientationTask(_OrientationPart, _FrameTask):
+class OrientationTask(_OrientationPart):
     """sigma = rotation vector of R(q_v) R_ref^T, A = J_w."""
 
     def compute_value(self) -> ca.SX:
         target = self.spec.target if self.spec.target not in (None, "initial") else None
         if target is not None and len(target) != 3:
             raise self.error(
-                f"'target' of orientation task '{self.spec.name}' is a rotation vector: 3 values (rx ry rz), got {len(target)}",
+                f"'target' of orientation task '{self.spec.name}' is a rotation vector: 3 values (rx ry rz), got "
+                f"{len(target)}",
                 "target",
             )
         return self._reference(target)
@@ -101,7 +96,7 @@ class OrientationTask(_OrientationPart, _FrameTask):
 
 
 @register("pose")
-class PoseTask(_OrientationPart, _FrameTask):
+class PoseTask(_OrientationPart):
     """sigma = [p(q_v); rotation vector of R(q_v) R_ref^T], A = J (world aligned)."""
 
     def compute_value(self) -> ca.SX:
@@ -121,7 +116,10 @@ class PoseTask(_OrientationPart, _FrameTask):
         return self.context.kinematics.jacobian(self.frame, self.context.q_v)
 
     def target_values(self, selection: np.ndarray) -> np.ndarray:
-        full = np.concatenate([np.asarray(self.spec.target[:3], dtype=float), np.zeros(3)])
+        target = self.spec.target
+        if not isinstance(target, tuple):  # no fixed target: the base class says what is wrong
+            return super().target_values(selection)
+        full = np.concatenate([np.asarray(target[:3], dtype=float), np.zeros(3)])
         return selection @ full
 
     def initial_value(self, value: ca.SX) -> ca.SX:

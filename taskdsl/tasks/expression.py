@@ -18,6 +18,7 @@ norm dot cross``. Indices are 0-based. In Python, ``expr`` may also be a callabl
 
 from __future__ import annotations
 
+import operator
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ _TOKEN = re.compile(
     r"\s*(?:(?P<number>\d+\.?\d*(?:[eE][-+]?\d+)?|\.\d+(?:[eE][-+]?\d+)?)|(?P<name>[A-Za-z_][A-Za-z_0-9]*)|(?P<op>[-+*/^().,\[\]]))"
 )
 
-_UNARY = {
+_UNARY: dict[str, Callable[[ca.SX], ca.SX]] = {
     "sin": ca.sin,
     "cos": ca.cos,
     "tan": ca.tan,
@@ -44,7 +45,13 @@ _UNARY = {
     "log": ca.log,
     "norm": ca.norm_2,
 }
-_BINARY = {"atan2": ca.atan2, "min": ca.fmin, "max": ca.fmax, "dot": ca.dot, "cross": ca.cross}
+_BINARY: dict[str, Callable[[ca.SX, ca.SX], ca.SX]] = {
+    "atan2": ca.atan2,
+    "min": ca.fmin,
+    "max": ca.fmax,
+    "dot": ca.dot,
+    "cross": ca.cross,
+}
 FUNCTIONS = tuple(sorted([*_UNARY, *_BINARY, "position", "rotation"]))
 # Nesting depth of signs, parentheses and calls a formula may have (Python's stack is the limit).
 MAX_DEPTH = 100
@@ -134,7 +141,7 @@ class _Parser:
         while self.current.text in ("+", "-"):
             op = self._take()
             other = self._term()
-            value = self._combine(value, other, op, lambda a, b: a + b if op.text == "+" else a - b)
+            value = self._combine(value, other, op, operator.add if op.text == "+" else operator.sub)
         return value
 
     def _term(self) -> ca.SX:
@@ -142,7 +149,7 @@ class _Parser:
         while self.current.text in ("*", "/"):
             op = self._take()
             other = self._factor()
-            value = self._combine(value, other, op, lambda a, b: a * b if op.text == "*" else a / b)
+            value = self._combine(value, other, op, operator.mul if op.text == "*" else operator.truediv)
         return value
 
     def _combine(self, a: ca.SX, b: ca.SX, op: _Token, f) -> ca.SX:
@@ -196,7 +203,8 @@ class _Parser:
                 else:
                     if indices[0] >= value.shape[0] or indices[1] >= value.shape[1]:
                         raise self.fail(
-                            f"index [{indices[0]}, {indices[1]}] out of range for a {value.shape[0]}x{value.shape[1]} value",
+                            f"index [{indices[0]}, {indices[1]}] out of range for a "
+                            f"{value.shape[0]}x{value.shape[1]} value",
                             token.pos,
                         )
                     value = value[indices[0], indices[1]]
@@ -231,7 +239,8 @@ class _Parser:
         if name in self.joints:
             return self.quantities.joint(name)
         raise self.fail(
-            f"unknown name '{name}'; allowed: q, tau, pi, joint names ({', '.join(self.joints)}) and functions {', '.join(FUNCTIONS)}",
+            f"unknown name '{name}'; allowed: q, tau, pi, joint names ({', '.join(self.joints)}) and functions "
+            f"{', '.join(FUNCTIONS)}",
             token.pos,
         )
 

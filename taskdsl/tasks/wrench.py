@@ -11,17 +11,17 @@ from __future__ import annotations
 
 import casadi as ca
 
-from taskdsl.tasks.base import Task, register
+from taskdsl.tasks.base import FrameTask, register
 
 DAMPING = 1e-3
 
 
 @register("wrench")
-class WrenchTask(Task):
+class WrenchTask(FrameTask):
     """h = (J^T)^+ K (q_v - q) at the task's frame (rows fx fy fz tx ty tz), A = (J^T)^+ K."""
 
     def _map(self) -> ca.SX:
-        jacobian = self.context.kinematics.jacobian(self.spec.frame, self.context.q)
+        jacobian = self.context.kinematics.jacobian(self.frame, self.context.q)
         gram = ca.mtimes(jacobian, jacobian.T) + DAMPING**2 * ca.SX.eye(6)
         return ca.mtimes(ca.solve(gram, jacobian), ca.diag(self.context.stiffness))
 
