@@ -495,7 +495,7 @@ def _bounds_diagnostics(out: _Collector, task: TaskSpec, label: str, subspace_ok
         if not _vector_finite(out, task, key, value, f"'{key}' of {label}"):
             continue
         allowed = sizes
-        if key == "target" and task.type in ("orientation", "pose") and task.full_rows:
+        if key == "target" and TASK_TYPES[task.type].whole_target and task.full_rows:
             # The target is a rotation (and position): only a whole one defines it.
             allowed = ({len(task.full_rows)}, f"{len(task.full_rows)} values ({', '.join(task.full_rows)})")
         if allowed is not None and len(value) not in allowed[0]:

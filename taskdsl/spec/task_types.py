@@ -31,6 +31,8 @@ class TaskType:
         needs_frame: the task acts on a robot frame (``frame:`` is required), else ``frame:``
             is refused.
         doc: one sentence for the documentation: what the task value is, in which units.
+        whole_target: a ``target:`` must give every row of the full value, whatever the
+            subspace (a rotation is defined only as a whole).
     """
 
     name: str
@@ -38,6 +40,7 @@ class TaskType:
     dimensions: tuple[Dimension, ...]
     needs_frame: bool
     doc: str
+    whole_target: bool = False
 
     def __post_init__(self) -> None:
         # The table is code, not user input: an inconsistent entry is a programming error.
@@ -84,6 +87,7 @@ TASK_TYPES: dict[str, TaskType] = {
             (Dimension.ANGLE,) * 3,
             True,
             "Orientation of a frame as a rotation vector relative to its target (rad), rows rx ry rz.",
+            whole_target=True,
         ),
         TaskType(
             "pose",
@@ -91,6 +95,7 @@ TASK_TYPES: dict[str, TaskType] = {
             (Dimension.LENGTH,) * 3 + (Dimension.ANGLE,) * 3,
             True,
             "Position (m) and orientation (rad) of a frame together, rows x y z rx ry rz.",
+            whole_target=True,
         ),
         TaskType(
             "wrench",

@@ -163,3 +163,18 @@ def test_no_robot_is_located() -> None:
 
 def test_wrong_armature_size_is_located() -> None:
     assert "armature must be" in _error(urdf_spec("three_link.urdf"), FIXTURES, armature=[0.1, 0.2])
+
+
+def test_built_in_robots_are_one_registry_that_load_and_the_check_share():
+    from taskdsl.model import builtin_robot, builtin_robot_names, robot_diagnostics
+
+    assert "lwr4" in builtin_robot_names()
+    for name in builtin_robot_names():
+        path, armature = builtin_robot(name)
+        assert path.is_file() and armature >= 0
+        assert load_robot(RobotSpec(builtin=name), ".").name == name
+    assert builtin_robot("lwr5") is None
+    assert robot_diagnostics(RobotSpec(builtin="lwr4"), ".") == []
+    (problem,) = robot_diagnostics(RobotSpec(builtin="lwr5", loc=LOC, field_locs={"builtin": LOC}), ".")
+    assert problem.location == LOC
+    assert problem.message.startswith("unknown robot 'lwr5'; did you mean 'lwr4'? allowed: ")
