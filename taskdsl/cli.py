@@ -25,7 +25,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_schema(args: argparse.Namespace) -> int:
-    from taskdsl.spec import json_schema
+    from taskdsl.pipeline import json_schema  # with the model's built-in robots
 
     print(json.dumps(json_schema(), indent=2))
     return 0
@@ -110,8 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
     try:
         from taskdsl.sim.cli import add_sim_parser
     except ImportError:  # the simulation layer is optional at import time
-        add_sim_parser = None
-    if add_sim_parser is not None:
+        pass
+    else:
         add_sim_parser(sub)
     return parser
 

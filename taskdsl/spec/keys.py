@@ -6,7 +6,12 @@ order keys are written in) and the JSON Schema (the description of every key).
 
 from __future__ import annotations
 
-from taskdsl.spec.units import Dimension
+from taskdsl.spec.task_types import TASK_TYPES, frame_types
+
+
+def _choices(names: tuple[str, ...] | list[str]) -> str:
+    return ", ".join(names[:-1]) + " or " + names[-1] if len(names) > 1 else "".join(names)
+
 
 # section -> key -> description. Order is the order of keys in dumped files.
 KEYS: dict[str, dict[str, str]] = {
@@ -26,47 +31,87 @@ KEYS: dict[str, dict[str, str]] = {
         "rate": "Control rate in Hz (e.g. 500 or '500 Hz'); the control period is T = 1/rate.",
         "stiffness": "Joint impedance stiffness K in Nm/rad: one value for all joints or one per joint.",
         "regularization": "Regularization rho >= 0 of the virtual joint velocities in each QP level.",
-        "strategy": "How the hierarchy is solved: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc.",
+        "strategy": (
+            "How the hierarchy is solved: the name of a registered strategy "
+            "(built in: cascade (Lutscher & Cheng), hqp, reverse_priority or ghc)."
+        ),
         "solver": "QP solver of the generated controller: daqp.",
-        "reverse_priority": "Settings of strategy reverse_priority: lambda, damping, threshold and the activation buffers.",
-        "ghc": "Settings of strategy ghc: the priority matrix (pairwise priorities), its schedule over time, the Gram-Schmidt tolerance.",
+        "reverse_priority": (
+            "Settings of strategy reverse_priority: lambda, damping, threshold and the activation buffers."
+        ),
+        "ghc": (
+            "Settings of strategy ghc: the priority matrix (pairwise priorities), its schedule over time, the "
+            "Gram-Schmidt tolerance."
+        ),
     },
     "ghc": {
-        "tolerance": "Gram-Schmidt tolerance epsilon > 0 of the generalized projectors (Liu et al., Algorithm 2): a row whose remainder is shorter is dependent. Default 1e-6.",
+        "tolerance": (
+            "Gram-Schmidt tolerance epsilon > 0 of the generalized projectors (Liu et al., Algorithm 2): a row whose "
+            "remainder is shorter is dependent. Default 1e-6."
+        ),
         "priorities": (
             "Pairwise priorities over the tasks' priority numbers: 'a > b > c' (strict, alpha = 1 / 0), "
-            "{'a > b': alpha} (soft: alpha_ba = alpha, alpha_ab = 1 - alpha, alpha in [0, 1]) or 'a = b' (weighted, alpha = 0 both ways)."
+            "{'a > b': alpha} (soft: alpha_ba = alpha, alpha_ab = 1 - alpha, alpha in [0, 1]) or 'a = b' (weighted, "
+            "alpha = 0 both ways)."
         ),
         "absent": "Tasks that start removed (alpha_ii = 1), for the schedule to insert.",
-        "schedule": "Priority changes over time, in order: each {at, duration, priorities, insert, remove}, smoothed by eq. (20).",
+        "schedule": (
+            "Priority changes over time, in order: each {at, duration, priorities, insert, remove}, smoothed by eq. "
+            "(20)."
+        ),
     },
     "ghc_stage": {
         "at": "Start of the transition (a time, e.g. '4 s').",
         "duration": "Length of the transition (a time >= 0; 0 switches at once). Default 1 s.",
-        "priorities": "Pairwise priorities that hold after the transition (same forms as controller.ghc.priorities); other pairs keep their values.",
+        "priorities": (
+            "Pairwise priorities that hold after the transition (same forms as controller.ghc.priorities); other "
+            "pairs keep their values."
+        ),
         "insert": "Tasks inserted by this transition (alpha_ii 1 -> 0).",
         "remove": "Tasks removed by this transition (alpha_ii 0 -> 1; no task stays projected below them).",
     },
     "reverse_priority": {
-        "lambda": "Minimum-variation factor in [0, 1] (Flacco & De Luca, eq. 15): the recursion starts from lambda times the previous command. Default 0.9.",
-        "damping": "Damping factor mu_max >= 0 at a singularity (eq. 7); the paper's mu^2 = 0.1 is 0.316. 0 disables damping. Default 0.05.",
+        "lambda": (
+            "Minimum-variation factor in [0, 1] (Flacco & De Luca, eq. 15): the recursion starts from lambda times "
+            "the previous command. Default 0.9."
+        ),
+        "damping": (
+            "Damping factor mu_max >= 0 at a singularity (eq. 7); the paper's mu^2 = 0.1 is 0.316. 0 disables "
+            "damping. Default 0.05."
+        ),
         "threshold": "Singular values below this epsilon > 0 are damped (eq. 7). Default 0.01.",
-        "activation_buffer": "Activation buffer beta_P > 0 of the range tasks' bounds (eq. 21), in the units of the task values. Default 0.1.",
-        "deactivation_buffer": "Deactivation buffer beta_V > 0 on the nominal task velocity (eq. 22), in task units per second. Default 0.1.",
-        "joint_buffer": "Deactivation buffer beta_V > 0 of the joint safety velocity bounds, an angular velocity (e.g. '5 deg/s'). Default: per joint min(0.1 rad/s, a_max T / 2) from the acceleration limit and the period; it must be below a_max T (a wider one acts on every smooth command and can make the loop diverge).",
-        "blend": "true: a partly active constraint enters the stages above it in proportion to its activation h (continuous command); false: fully once h > 0, as in the paper (only lambda smooths). Default true.",
+        "activation_buffer": (
+            "Activation buffer beta_P > 0 of the range tasks' bounds (eq. 21), in the units of the task values. "
+            "Default 0.1."
+        ),
+        "deactivation_buffer": (
+            "Deactivation buffer beta_V > 0 on the nominal task velocity (eq. 22), in task units per second. Default "
+            "0.1."
+        ),
+        "joint_buffer": (
+            "Deactivation buffer beta_V > 0 of the joint safety velocity bounds, an angular velocity (e.g. '5 "
+            "deg/s'). Default: per joint min(0.1 rad/s, a_max T / 2) from the acceleration limit and the period; it "
+            "must be below a_max T (a wider one acts on every smooth command and can make the loop diverge)."
+        ),
+        "blend": (
+            "true: a partly active constraint enters the stages above it in proportion to its activation h "
+            "(continuous command); false: fully once h > 0, as in the paper (only lambda smooths). Default true."
+        ),
     },
     "limits": {
-        "position": "Joint position bounds [lower, upper] (angles; each a number or a per-joint list), or one number for +-value.",
+        "position": (
+            "Joint position bounds [lower, upper] (angles; each a number or a per-joint list), or one number for "
+            "+-value."
+        ),
         "velocity": "Joint velocity limit (symmetric), angular velocity: one value or one per joint, e.g. '20 deg/s'.",
         "acceleration": "Joint acceleration limit (symmetric), e.g. '1000 deg/s^2': one value or one per joint.",
         "torque": "Joint torque limit (symmetric) in Nm: one value or one per joint.",
     },
     "task": {
         "name": "Unique task name (an identifier: letters, digits, _).",
-        "type": "Task type: joint_position, position, orientation, pose, wrench, joint_torque or expression.",
+        "type": f"Task type: {_choices(list(TASK_TYPES))}.",
         "priority": "Priority level, a positive integer; 1 is the highest. Tasks of equal priority share one level.",
-        "frame": "Robot frame of a position, orientation, pose or wrench task (e.g. tool).",
+        "frame": f"Robot frame of a {_choices(frame_types())} task (e.g. tool).",
         "subspace": (
             "Rows of the task to control: named rows (x y z / rx ry rz / fx fy fz tx ty tz / joint names) "
             "or an explicit matrix S whose rows are orthonormal directions. Default: all rows."
@@ -117,19 +162,3 @@ REQUIRED: dict[str, tuple[str, ...]] = {
     "disturbance": ("body",),
     "ghc_stage": ("at",),
 }
-
-# Unit kind of each row of a task's value (joint tasks: every joint).
-ROW_DIMENSIONS: dict[str, tuple[Dimension, ...]] = {
-    "joint_position": (Dimension.ANGLE,),
-    "position": (Dimension.LENGTH,) * 3,
-    "orientation": (Dimension.ANGLE,) * 3,
-    "pose": (Dimension.LENGTH,) * 3 + (Dimension.ANGLE,) * 3,
-    "wrench": (Dimension.FORCE,) * 3 + (Dimension.TORQUE,) * 3,
-    "joint_torque": (Dimension.TORQUE,),
-    "expression": (Dimension.ANY,),
-}
-
-
-def unique(dimensions: tuple[Dimension, ...]) -> tuple[Dimension, ...]:
-    """The distinct dimensions, in order."""
-    return tuple(dict.fromkeys(dimensions))

@@ -14,13 +14,16 @@ that the compiled controller takes every step.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import casadi as ca
 import numpy as np
 
 from taskdsl.errors import SpecError
 from taskdsl.model import Robot, SymbolicKinematics
+from taskdsl.spec.task_types import TaskType, task_type
 from taskdsl.spec.types import TaskSpec
 
 # Bounds at or beyond this magnitude mean "unbounded on that side".
@@ -135,6 +138,8 @@ class Task:
     value with respect to q_v.
     """
 
+    #: The task type this class implements (set by :func:`register`).
+    description: TaskType
     row_names: tuple[str, ...] = ()
 
     def __init__(self, spec: TaskSpec, context: TaskContext) -> None:
@@ -175,7 +180,8 @@ class Task:
             for name in subspace:
                 if name not in self.row_names:
                     raise self.error(
-                        f"unknown row '{name}' in subspace of task '{self.spec.name}'; allowed: {', '.join(self.row_names)}",
+                        f"unknown row '{name}' in subspace of task '{self.spec.name}'; allowed: "
+                        f"{', '.join(self.row_names)}",
                         "subspace",
                     )
                 rows.append(self.row_names.index(name))
@@ -183,7 +189,8 @@ class Task:
         matrix = np.array(subspace, dtype=float)
         if matrix.ndim != 2 or matrix.shape[1] != m:
             raise self.error(
-                f"subspace matrix of task '{self.spec.name}' must have {m} columns (rows {', '.join(self.row_names)}), got shape {matrix.shape}",
+                f"subspace matrix of task '{self.spec.name}' must have {m} columns (rows "
+                f"{', '.join(self.row_names)}), got shape {matrix.shape}",
                 "subspace",
             )
         return matrix
@@ -335,3 +342,45 @@ def _row_label(row_names: tuple[str, ...], selection: np.ndarray, i: int) -> str
     if hits.size == 1 and abs(row[hits[0]] - 1.0) < 1e-12:
         return row_names[hits[0]]
     return f"s{i}"
+
+
+class FrameTask(Task):
+    """Base of the tasks of one robot frame (``frame:``; the check pass requires it for their types)."""
+
+    def __init__(self, spec: TaskSpec, context: TaskContext) -> None:
+        super().__init__(spec, context)
+        if spec.frame is None:  # only a spec that skipped pipeline.check gets here
+            raise self.error(f"{spec.type} task '{spec.name}' needs 'frame'", "frame")
+        self.frame: str = spec.frame
+
+
+#: The task classes by the name of the task type they implement: the same names as
+#: :data:`taskdsl.spec.task_types.TASK_TYPES` (a test holds the two in step).
+TASK_CLASSES: dict[str, type[Task]] = {}
+
+_TaskClass = TypeVar("_TaskClass", bound=type[Task])
+
+
+def register(type_name: str) -> Callable[[_TaskClass], _TaskClass]:
+    """Class decorator: the decorated :class:`Task` implements the task type ``type_name``.
+
+    Raises:
+        ValueError: the type is not described in the spec layer's table, or already has a
+            class (a programming error, at import).
+    """
+
+    def add(cls: _TaskClass) -> _TaskClass:
+        described = task_type(type_name)
+        if described is None:
+            raise ValueError(f"task type '{type_name}' of {cls.__name__} is not in taskdsl.spec.task_types.TASK_TYPES")
+        if type_name in TASK_CLASSES:
+            raise ValueError(
+                f"task type '{type_name}' has two classes: {TASK_CLASSES[type_name].__name__}, {cls.__name__}"
+            )
+        cls.description = described
+        if described.rows is not None:
+            cls.row_names = described.rows
+        TASK_CLASSES[type_name] = cls
+        return cls
+
+    return add
