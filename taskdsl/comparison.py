@@ -66,29 +66,13 @@ from taskdsl.sim.metrics import (
 from taskdsl.sim.plot import plot_comparison
 from taskdsl.sim.run import simulate
 from taskdsl.spec import Spec
+from taskdsl.spec.task_types import task_unit
 
 DEFAULT_OUT_ROOT = Path("build") / "compare"
 FIGURE = "compare.png"
 TABLE_MD = "compare.md"
 TABLE_JSON = "compare.json"
 
-# Units of task rows by row name (the manifest's ``rows``); joint rows by task type.
-# TODO(issue 13 item 1): derive both from the spec layer's task-type table once it exists.
-_ROW_UNITS = {
-    "x": "m",
-    "y": "m",
-    "z": "m",
-    "rx": "rad",
-    "ry": "rad",
-    "rz": "rad",
-    "fx": "N",
-    "fy": "N",
-    "fz": "N",
-    "tx": "Nm",
-    "ty": "Nm",
-    "tz": "Nm",
-}
-_TYPE_UNITS = {"joint_position": "rad", "joint_torque": "Nm"}
 
 Report = Callable[[str], None]
 
@@ -339,10 +323,7 @@ def strategy_variant(spec: Spec, strategy: str) -> Spec:
 
 # -- scores -----------------------------------------------------------------------------
 def _task_unit(task: dict[str, Any]) -> str:
-    if task.get("type") in _TYPE_UNITS:
-        return _TYPE_UNITS[task["type"]]
-    units = {_ROW_UNITS.get(r, "") for r in task.get("rows", ())}
-    return units.pop() if len(units) == 1 else ""
+    return task_unit(str(task.get("type", "")), task.get("rows", ()))
 
 
 def score_log(strategy: str, log: SimLog, manifest: dict[str, Any], **extra: Any) -> StrategyScore:
