@@ -21,7 +21,7 @@ joint; letting them collide would lock the arm.
 
 from __future__ import annotations
 
-import os
+import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +32,7 @@ import pinocchio as pin  # noqa: E402
 from taskdsl.errors import Diagnostic, Location, SpecError, ToolchainError
 from taskdsl.files import check_user_file
 from taskdsl.model.robot import MAX_URDF_BYTES
+from taskdsl.model.robot_files import RobotFileError, fix_joint_at, note_once, urdf_meshes
 from taskdsl.model.scene_check import (  # noqa: F401  (the scene's names and checks, re-exported)
     RESERVED_NAMES,
     TOOL_BODY,
@@ -42,6 +43,7 @@ from taskdsl.model.scene_check import (  # noqa: F401  (the scene's names and ch
     initial_configuration,
     scene_of,
     scene_robot_diagnostics,
+    where,
 )
 from taskdsl.resources import sim_dir
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
@@ -158,8 +160,23 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
             f"that Pinocchio found; MuJoCo has: {', '.join(joint_by_name) or 'none'}",
             spec.robot.loc or spec.loc,
         )
-    for name, armature in zip(robot.joint_names, np.asarray(robot.armature, dtype=float), strict=False):
-        joint_by_name[name].armature = float(armature)
+    # Joint dynamics: the scene's values, else the robot's armature (the same as Pinocchio's) and
+    # the damping and friction MuJoCo read from the file (URDF <dynamics>, MJCF joint attributes).
+    armature = np.asarray(robot.armature, dtype=float)
+    for key, values in (("armature", scene.armature), ("damping", scene.damping), ("frictionloss", scene.friction)):
+        if key == "armature" and values is None:
+            values = armature
+        if values is None:
+            continue
+        given = np.broadcast_to(np.asarray(values, dtype=float), (robot.nq,)) if len(values) in (1, robot.nq) else None
+        if given is None:
+            raise SpecError(
+                f"scene.{'friction' if key == 'frictionloss' else key} has {len(values)} values; give one or "
+                f"{robot.nq} (one per joint: {', '.join(robot.joint_names)})",
+                where(scene, "friction" if key == "frictionloss" else key, scene_loc),
+            )
+        for name, value in zip(robot.joint_names, given, strict=True):
+            setattr(joint_by_name[name], key, float(value))
     for name, limit in zip(robot.joint_names, np.asarray(robot.torque_limit, dtype=float), strict=False):
         motor = mjspec.add_actuator()
         motor.name = f"motor_{name}"
@@ -242,23 +259,29 @@ def _load_robot_into_scene(robot, robot_loc: Location | None) -> mujoco.MjSpec:
     static = sim_dir() / SCENE_FILE
     if not static.is_file():
         raise ToolchainError(f"the static scene file {static} is missing; reinstall taskdsl")
-    urdf = Path(robot.urdf_path)
-    check_user_file(urdf, what="robot file", limit=MAX_URDF_BYTES, loc=robot_loc)
+    path = Path(robot.urdf_path)
+    check_user_file(path, what="robot file", limit=MAX_URDF_BYTES, loc=robot_loc)
+    assets: dict[str, bytes] = {}
     try:
-        robot_spec = mujoco.MjSpec.from_file(str(urdf))
+        if getattr(robot, "file_format", "urdf") == "mjcf":
+            robot_spec = _mjcf_spec(robot, path)
+        else:
+            xml, assets = simulation_urdf(robot, robot_loc)
+            robot_spec = mujoco.MjSpec.from_string(xml, assets=assets)
     except ValueError as exc:
-        raise SpecError(f"MuJoCo cannot read the robot file {urdf}: {exc}", robot_loc) from exc
-    _check_mesh_files(robot_spec, robot_loc)  # before anything reads them (compile does)
+        raise SpecError(f"MuJoCo cannot read the robot file {path}: {exc}", robot_loc) from exc
     try:
         # Compiled alone first, so that what is wrong in the robot file (a missing mesh) is
         # reported at the spec's robot, not at its scene.
         robot_spec.compile()
     except ValueError as exc:
-        raise SpecError(f"MuJoCo cannot read the robot file {urdf}: {exc}", robot_loc) from exc
+        raise SpecError(f"MuJoCo cannot read the robot file {path}: {exc}", robot_loc) from exc
     scene = mujoco.MjSpec.from_file(str(static))
+    if assets:  # converted meshes: the attached robot's references to them keep their names
+        scene.assets = {**scene.assets, **{_ATTACH_PREFIX + name: data for name, data in assets.items()}, **assets}
     root = robot_spec.worldbody.first_body()
     if root is None:
-        raise SpecError(f"the robot file {urdf} has no links", robot_loc)
+        raise SpecError(f"the robot file {path} has no links", robot_loc)
     # MuJoCo warns (and writes MUJOCO_LOG.TXT) when a spec is attached without a prefix, so
     # attach under a prefix and give links and joints back the names the spec uses. Other
     # elements (meshes, materials) keep the prefix, together with the references to them.
@@ -269,20 +292,112 @@ def _load_robot_into_scene(robot, robot_loc: Location | None) -> mujoco.MjSpec:
     return scene
 
 
-def _check_mesh_files(robot_spec: mujoco.MjSpec, robot_loc: Location | None) -> None:
-    """Refuse mesh files that are not regular files or larger than :data:`MAX_MESH_BYTES`.
+#: What MuJoCo's URDF importer must keep for the two models to agree (FACTS.md): fixed links as
+#: bodies (a tool frame, disturbed links), visual geoms, the inertias as given, file paths as given.
+_URDF_COMPILER = {"discardvisual": "false", "fusestatic": "false", "balanceinertia": "false", "strippath": "false"}
 
-    MuJoCo reads them when the scene is compiled: a FIFO there blocks it for good, a device
-    feeds it forever. A missing one is left to MuJoCo, whose message names it.
+
+def simulation_urdf(robot, robot_loc: Location | None = None) -> tuple[str, dict[str, bytes]]:
+    """The robot's URDF as MuJoCo is given it, and the mesh assets it needs (converted Collada meshes).
+
+    The file itself is never changed. In the copy: ``package://`` and relative mesh URIs become the
+    resolved absolute paths; Collada (.dae) meshes, which MuJoCo cannot read, are converted to STL
+    with trimesh (the optional extra ``robots``) or, without trimesh, left out (the link's other geoms,
+    usually the collision meshes, remain), said once on stderr; locked and mimic joints become fixed
+    joints at their value (:func:`taskdsl.model.robot_files.fix_joint_at`), as in Pinocchio's reduced
+    model; a ``<mujoco><compiler>`` element is added unless the file has one. Gazebo and transmission
+    tags are left in: MuJoCo ignores them.
     """
-    for mesh in robot_spec.meshes:
-        if not mesh.file:
+    path = Path(robot.urdf_path)
+    root = ET.fromstring(path.read_bytes())
+    try:
+        meshes = urdf_meshes(root, path.parent, robot.package_dirs)
+    except RobotFileError as exc:
+        raise SpecError(f"robot file '{path}': {exc}", robot_loc) from None
+    assets: dict[str, bytes] = {}
+    converted: dict[Path, str | None] = {}
+    for mesh in meshes:
+        check_user_file(mesh.path, what="mesh file", limit=MAX_MESH_BYTES, loc=robot_loc)
+        if mesh.path.suffix.lower() != ".dae":
+            mesh.element.set("filename", str(mesh.path))
             continue
-        # Where MuJoCo looks: the model file's folder, then meshdir, then the file's name.
-        name = Path(mesh.file).name if robot_spec.strippath else mesh.file
-        path = Path(robot_spec.modelfiledir or ".") / robot_spec.meshdir / name
-        if os.path.lexists(path):
-            check_user_file(path, what="mesh file", limit=MAX_MESH_BYTES, loc=robot_loc)
+        if mesh.path not in converted:
+            converted[mesh.path] = _collada_to_stl(mesh.path, assets, path.name)
+        name = converted[mesh.path]
+        if name is not None:
+            mesh.element.set("filename", name)
+        else:
+            _remove_geometry_of(root, mesh.element)
+    locked = dict(robot.locked_joints)
+    for joint in root.findall("joint"):
+        if joint.get("name") in locked:
+            fix_joint_at(joint, locked[str(joint.get("name"))])
+    if root.find("mujoco") is None:
+        ET.SubElement(ET.SubElement(root, "mujoco"), "compiler", _URDF_COMPILER)
+    return ET.tostring(root, encoding="unicode"), assets
+
+
+def _collada_to_stl(mesh: Path, assets: dict[str, bytes], urdf_name: str) -> str | None:
+    """Convert a Collada mesh to STL bytes in ``assets``; the asset's name, or ``None`` without trimesh."""
+    try:
+        import trimesh
+    except ImportError:
+        note_once(
+            f"{urdf_name}: Collada (.dae) meshes cannot be read by MuJoCo and trimesh is not installed: "
+            "the simulation leaves them out (a link keeps its other geoms); pip install -e '.[robots]' converts them"
+        )
+        return None
+    try:
+        loaded = trimesh.load(str(mesh), force="mesh")
+        data = loaded.export(file_type="stl")
+    except Exception as exc:  # noqa: BLE001  (trimesh and pycollada raise anything on a bad file)
+        note_once(f"{urdf_name}: cannot convert {mesh} ({type(exc).__name__}: {exc}); the simulation leaves it out")
+        return None
+    name = f"taskdsl_mesh_{len(assets)}_{mesh.stem}.stl"
+    assets[name] = data if isinstance(data, bytes) else str(data).encode()
+    note_once(f"{urdf_name}: Collada (.dae) meshes converted to STL for MuJoCo (trimesh)")
+    return name
+
+
+def _remove_geometry_of(root: ET.Element, mesh: ET.Element) -> None:
+    for link in root.findall("link"):
+        for kind in ("visual", "collision"):
+            for element in link.findall(kind):
+                if mesh in list(element.iter("mesh")):
+                    link.remove(element)
+                    return
+
+
+def _mjcf_spec(robot, path: Path) -> mujoco.MjSpec:
+    """The MJCF robot as the simulation needs it: locked joints removed at their value, the file's own
+    actuators, keyframes and joint couplings dropped (the simulation adds one motor per joint)."""
+    spec = mujoco.MjSpec.from_file(str(path))
+    locked = dict(robot.locked_joints)
+    for joint in list(spec.joints):
+        if joint.name in locked:
+            body = joint.parent
+            value = locked[joint.name]
+            pose = pin.SE3(_mat_of_quat(body.quat), np.asarray(body.pos, dtype=float))
+            axis = np.asarray(joint.axis, dtype=float) / np.linalg.norm(joint.axis)
+            anchor = np.asarray(joint.pos, dtype=float)
+            if joint.type == mujoco.mjtJoint.mjJNT_SLIDE:
+                motion = pin.SE3(np.eye(3), axis * value)
+            else:
+                rotation = pin.AngleAxis(value, axis).toRotationMatrix()
+                motion = pin.SE3(rotation, anchor - rotation @ anchor)
+            moved = pose * motion
+            body.pos = moved.translation
+            body.quat = _quat_wxyz(moved.rotation)
+            spec.delete(joint)
+    for element in list(spec.actuators) + list(spec.keys) + list(spec.equalities) + list(spec.tendons):
+        spec.delete(element)
+    return spec
+
+
+def _mat_of_quat(quat) -> np.ndarray:
+    out = np.zeros(9)
+    mujoco.mju_quat2Mat(out, np.asarray(quat, dtype=float))
+    return out.reshape(3, 3)
 
 
 def _frame_in_mujoco_body(robot, frame: str, mjspec: mujoco.MjSpec) -> tuple[str, pin.SE3]:

@@ -63,7 +63,14 @@ def _ordered(section: str, values: dict[str, Any]) -> dict[str, Any]:
 
 
 def _robot(robot: RobotSpec) -> Any:
-    return {"urdf": robot.urdf} if robot.urdf is not None else robot.builtin
+    if robot.robot_file is None:
+        return robot.builtin
+    values: dict[str, Any] = {"urdf": robot.urdf} if robot.urdf is not None else {"mjcf": robot.mjcf}
+    if robot.package_dirs:
+        values["package_dirs"] = list(robot.package_dirs)
+    if robot.locked_joints:
+        values["locked_joints"] = dict(robot.locked_joints)
+    return values
 
 
 def _controller(controller: ControllerSpec) -> dict[str, Any]:
@@ -178,6 +185,9 @@ def _scene(scene: SceneSpec) -> dict[str, Any]:
     if scene.tool is not None:
         values["tool"] = _tool(scene.tool)
     values["obstacles"] = [_obstacle(obstacle) for obstacle in scene.obstacles]
+    for key in ("armature", "damping", "friction"):
+        if getattr(scene, key) is not None:
+            values[key] = _vector(getattr(scene, key))
     values["disturbances"] = [_disturbance(disturbance) for disturbance in scene.disturbances]
     return _ordered("scene", values)
 

@@ -18,7 +18,10 @@ KEYS: dict[str, dict[str, str]] = {
     "spec": {
         "taskdsl": "Format version of this file; must be 1.",
         "name": "Name of the spec (an identifier: letters, digits, _); names the generated controller.",
-        "robot": "The robot: a built-in model name (lwr4) or {urdf: path} with a path relative to this file.",
+        "robot": (
+            "The robot: a name (lwr4, or an arm of an installed description package: `taskdsl robots`), "
+            "{urdf: path} or {mjcf: path} with a path relative to this file."
+        ),
         "controller": "Controller settings: rate, joint stiffness K, regularization rho, strategy, QP solver.",
         "limits": "Joint safety bounds, above every task; a missing key takes the robot model's value.",
         "tasks": "The task hierarchy: a list of tasks, each with a priority (1 is the highest).",
@@ -26,6 +29,15 @@ KEYS: dict[str, dict[str, str]] = {
     },
     "robot": {
         "urdf": "Path of a URDF file, relative to the spec file's folder (or absolute).",
+        "mjcf": "Path of a MuJoCo MJCF file (a fixed-base arm), relative to the spec file's folder (or absolute).",
+        "package_dirs": (
+            "Folders searched first for package://NAME/... URIs (a folder holding NAME/, or NAME itself), "
+            "relative to the spec file; then ROS_PACKAGE_PATH, AMENT_PREFIX_PATH and installed description packages."
+        ),
+        "locked_joints": (
+            "Joints fixed at a value (angle or length) and removed from the controlled joints, e.g. "
+            "{panda_finger_joint1: 0.02 m}."
+        ),
     },
     "controller": {
         "rate": "Control rate in Hz (e.g. 500 or '500 Hz'); the control period is T = 1/rate.",
@@ -130,6 +142,14 @@ KEYS: dict[str, dict[str, str]] = {
         "tool": "Tool geometry fixed to a robot frame: the contact point of force tasks.",
         "obstacles": "Static obstacles: boxes and planes.",
         "disturbances": "External forces and torques applied to robot bodies during time windows.",
+        "armature": (
+            "Reflected rotor inertia of the simulated joints, kg m^2 (kg for prismatic): one value or one per "
+            "joint. Default: the robot's (0.01 for a robot file)."
+        ),
+        "damping": "Viscous joint damping of the simulation, Nm s/rad (N s/m): one value or one per joint. "
+        "Default: the robot file's <dynamics damping>.",
+        "friction": "Dry joint friction of the simulation, Nm (N): one value or one per joint. "
+        "Default: the robot file's <dynamics friction>.",
     },
     "tool": {
         "frame": "Robot frame the tool is fixed to (e.g. tool).",
@@ -156,7 +176,7 @@ KEYS: dict[str, dict[str, str]] = {
 
 REQUIRED: dict[str, tuple[str, ...]] = {
     "spec": ("taskdsl", "name", "tasks"),
-    "robot": ("urdf",),
+    "robot": (),
     "task": ("name", "type"),
     "obstacle": ("name", "type"),
     "disturbance": ("body",),

@@ -50,7 +50,18 @@ def json_schema(robots: Iterable[str] = ()) -> dict[str, Any]:
                 "robot": {
                     "anyOf": [
                         {"type": "string", "enum": robot_names} if robot_names else _NAME,
-                        _object("robot", {"urdf": {"type": "string", "minLength": 1}}),
+                        _object(
+                            "robot",
+                            {
+                                "urdf": {"type": "string", "minLength": 1},
+                                "mjcf": {"type": "string", "minLength": 1},
+                                "package_dirs": {"type": "array", "items": {"type": "string", "minLength": 1}},
+                                "locked_joints": {
+                                    "type": "object",
+                                    "additionalProperties": _quantity((Dimension.ANGLE, Dimension.LENGTH)),
+                                },
+                            },
+                        ),
                     ]
                 },
                 "controller": _object(
@@ -284,5 +295,6 @@ def _scene() -> dict[str, Any]:
                     ),
                 }
             ),
+            **{key: _nullable(_vector((Dimension.DIMENSIONLESS,))) for key in ("armature", "damping", "friction")},
         },
     )

@@ -108,13 +108,52 @@ class SpecReader(NodeReader):
                 return RobotSpec()
             return RobotSpec(builtin=name, loc=self.loc(node), field_locs={"builtin": self.loc(node)})
         entries = self.mapping(node, "robot", "robot")
-        if entries is None or "urdf" not in entries:
+        if entries is None:
             return RobotSpec()
-        value = entries["urdf"][1]
-        path = self.string(value, "robot 'urdf'")
-        if path is None:
+        files = [key for key in ("urdf", "mjcf") if key in entries]
+        if len(files) != 1:
+            self.error(
+                node, "robot needs one robot file: {urdf: path} or {mjcf: path}" + (", not both" if files else "")
+            )
             return RobotSpec()
-        return RobotSpec(builtin=None, urdf=path, loc=self.loc(node), field_locs={"urdf": self.loc(value)})
+        values: dict[str, Any] = {}
+        readers: dict[str, Reader] = {
+            "urdf": lambda n: self.string(n, "robot 'urdf'"),
+            "mjcf": lambda n: self.string(n, "robot 'mjcf'"),
+            "package_dirs": lambda n: self._strings(n, "robot 'package_dirs'"),
+            "locked_joints": self._locked_joints,
+        }
+        failed: set[str] = set()
+        field_locs = self.read(entries, readers, values, failed)
+        if files[0] in failed:
+            return RobotSpec()
+        if "locked_joints" in entries and isinstance(entries["locked_joints"][1], MappingNode):
+            # Each locked joint's own location, for "unknown joint" errors of the model layer.
+            for key_node, _ in entries["locked_joints"][1].value:
+                if isinstance(key_node, ScalarNode):
+                    field_locs[f"locked_joints.{key_node.value}"] = self.loc(key_node)
+        robot = RobotSpec(builtin=None, **values, loc=self.loc(node), field_locs=field_locs)
+        self.mark_unloaded(robot, failed, entries, "robot")
+        return robot
+
+    def _strings(self, node: Node, what: str) -> tuple[str, ...] | None:
+        items = node.value if isinstance(node, SequenceNode) else [node]
+        values = [self.string(item, what) for item in items]
+        return all_read(values)
+
+    def _locked_joints(self, node: Node) -> tuple[tuple[str, float], ...] | None:
+        if self.is_null(node):
+            return ()
+        if not isinstance(node, MappingNode):
+            self.error(node, f"robot 'locked_joints' must be a mapping {{joint: value}}, got {self.describe(node)}")
+            return None
+        pairs: list[tuple[str, float] | None] = []
+        for key_node, value_node in node.value:
+            name = self.string(key_node, "a locked joint's name")
+            value = self.number(value_node, (Dimension.ANGLE, Dimension.LENGTH), f"locked joint '{name}'")
+            pairs.append(None if name is None or value is None else (name, value))
+        read = all_read(pairs)
+        return None if read is None else tuple(read)
 
     def _controller(self, node: Node) -> ControllerSpec:
         entries = self.mapping(node, "controller", "controller")
@@ -440,6 +479,14 @@ class SpecReader(NodeReader):
             "tool": lambda n: None if self.is_null(n) else self._tool(n),
             "obstacles": lambda n: self._list(n, "obstacles", self._obstacle),
             "disturbances": lambda n: self._list(n, "disturbances", self._disturbance),
+            **{
+                key: (
+                    lambda n, key=key: (
+                        None if self.is_null(n) else self.vector(n, Dimension.DIMENSIONLESS, f"scene {key}")
+                    )
+                )
+                for key in ("armature", "damping", "friction")
+            },
         }
         failed: set[str] = set()
         field_locs = self.read(entries, readers, values, failed)

@@ -145,23 +145,65 @@ class _Located:
         return self.field_locs.get(key, self.loc)
 
 
-_ROBOT_SPEC_KINDS: dict[str, Kind] = {"builtin": _optional(TEXT), "urdf": _optional(TEXT)}
+def _is_locked_joints(value: Any) -> bool:
+    return isinstance(value, tuple) and all(
+        isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], str) and _is_real(item[1]) for item in value
+    )
+
+
+_ROBOT_SPEC_KINDS: dict[str, Kind] = {
+    "builtin": _optional(TEXT),
+    "urdf": _optional(TEXT),
+    "mjcf": _optional(TEXT),
+    "package_dirs": TEXTS,
+    "locked_joints": (_is_locked_joints, "a mapping of joint names to numbers"),
+}
 
 
 @dataclass(frozen=True)
 class RobotSpec(_Located):
-    """A built-in model (``builtin='lwr4'``) or a URDF file (absolute, or relative to the spec file)."""
+    """A robot by name (``builtin='lwr4'``, ``'ur5'``, ...), a URDF or an MJCF file (absolute, or relative
+    to the spec file).
+
+    Attributes:
+        package_dirs: folders searched first for ``package://NAME/...`` URIs of a URDF (a folder holding
+            ``NAME/`` or itself named ``NAME``), relative to the spec file.
+        locked_joints: ``(joint, value)`` pairs (rad or m) fixed at that value and removed from the
+            controlled joints, in the kinematics and the simulation alike; a mapping is accepted.
+    """
 
     builtin: str | None = "lwr4"
     urdf: str | None = None
+    mjcf: str | None = None
+    package_dirs: tuple[str, ...] = ()
+    locked_joints: tuple[tuple[str, float], ...] = ()
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
-        # A URDF replaces the built-in model: RobotSpec(urdf=...) means the same as in YAML.
-        if self.urdf is not None:
+        # A robot file replaces the built-in model: RobotSpec(urdf=...) means the same as in YAML.
+        if self.urdf is not None or self.mjcf is not None:
             object.__setattr__(self, "builtin", None)
+        object.__setattr__(self, "package_dirs", _tuple(self.package_dirs))
+        locked = self.locked_joints
+        if isinstance(locked, dict):
+            locked = tuple(locked.items())
+        if isinstance(locked, list):
+            locked = tuple(locked)
+        if isinstance(locked, tuple):
+            locked = tuple(
+                (item[0], float(item[1]))
+                if isinstance(item, (tuple, list)) and len(item) == 2 and _is_real(item[1])
+                else item
+                for item in locked
+            )
+        object.__setattr__(self, "locked_joints", locked)
         check_kinds(self, _ROBOT_SPEC_KINDS)
+
+    @property
+    def robot_file(self) -> str | None:
+        """The URDF or MJCF path, whichever is given."""
+        return self.urdf if self.urdf is not None else self.mjcf
 
 
 _REVERSE_PRIORITY_SPEC_KINDS: dict[str, Kind] = {
@@ -557,6 +599,9 @@ _SCENE_SPEC_KINDS: dict[str, Kind] = {
     "tool": _optional(_instance(ToolSpec)),
     "obstacles": _records(ObstacleSpec),
     "disturbances": _records(DisturbanceSpec),
+    "armature": _optional(VECTOR),
+    "damping": _optional(VECTOR),
+    "friction": _optional(VECTOR),
 }
 
 
@@ -570,11 +615,17 @@ class SceneSpec(_Located):
     tool: ToolSpec | None = None
     obstacles: tuple[ObstacleSpec, ...] = ()
     disturbances: tuple[DisturbanceSpec, ...] = ()
+    # Joint dynamics of the simulated arm (one value or one per joint; None: the robot's).
+    armature: Vector | None = None  # kg m^2 (kg for a prismatic joint)
+    damping: Vector | None = None  # Nm s/rad (N s/m)
+    friction: Vector | None = None  # dry friction, Nm (N)
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "initial", as_vector(self.initial))
+        for key in ("armature", "damping", "friction"):
+            object.__setattr__(self, key, as_vector(getattr(self, key)))
         _floats(self, "duration", "timestep")
         object.__setattr__(self, "obstacles", _tuple(self.obstacles))
         object.__setattr__(self, "disturbances", _tuple(self.disturbances))

@@ -12,6 +12,7 @@ import pytest
 
 from taskdsl.errors import Location, SpecError
 from taskdsl.model import LWR4_ARMATURE, Robot, UnknownFrameError, load_robot
+from taskdsl.model.robot import DEFAULT_FILE_ARMATURE
 from taskdsl.resources import robots_dir
 from taskdsl.spec.types import RobotSpec
 
@@ -85,15 +86,16 @@ def test_user_urdf_relative_to_base_dir(three_link: Robot) -> None:
     np.testing.assert_allclose(three_link.torque_limit, [50, 40, 20, 30])
 
 
-def test_user_urdf_default_armature_is_zero() -> None:
+def test_user_urdf_default_armature_is_not_zero() -> None:
+    # URDF has no armature; 0 would leave a light wrist unstable under 500 Hz impedance.
     robot = load_robot(urdf_spec("three_link.urdf"), FIXTURES)
-    np.testing.assert_array_equal(robot.armature, np.zeros(4))
+    np.testing.assert_array_equal(robot.armature, np.full(4, DEFAULT_FILE_ARMATURE))
 
 
 def test_digest_follows_urdf_and_armature() -> None:
     a = load_robot(urdf_spec("three_link.urdf"), FIXTURES)
     b = load_robot(urdf_spec(FIXTURES / "three_link.urdf"), "/nonexistent")
-    c = load_robot(urdf_spec("three_link.urdf"), FIXTURES, armature=0.01)
+    c = load_robot(urdf_spec("three_link.urdf"), FIXTURES, armature=0.02)
     assert a.digest == b.digest != c.digest
 
 
@@ -154,7 +156,7 @@ def test_continuous_joint_is_rejected(tmp_path: Path) -> None:
 
 def test_unknown_builtin_is_located() -> None:
     message = _error(RobotSpec(builtin="iiwa", loc=LOC))
-    assert "unknown built-in robot 'iiwa'" in message and "lwr4" in message
+    assert "unknown robot 'iiwa'" in message and "lwr4" in message
 
 
 def test_no_robot_is_located() -> None:
@@ -170,6 +172,8 @@ def test_built_in_robots_are_one_registry_that_load_and_the_check_share():
 
     assert "lwr4" in builtin_robot_names()
     for name in builtin_robot_names():
+        if builtin_robot(name) is None:  # an arm of a description package that is not installed
+            continue
         path, armature = builtin_robot(name)
         assert path.is_file() and armature >= 0
         assert load_robot(RobotSpec(builtin=name), ".").name == name
