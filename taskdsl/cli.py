@@ -62,6 +62,22 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0 if comparison.all_ran else 1
 
 
+def _cmd_robots(args: argparse.Namespace) -> int:
+    from taskdsl.model.robot import describe_robot, load_robot, robot_catalog
+    from taskdsl.spec.types import RobotSpec
+
+    if args.name is None:
+        print("\n".join(robot_catalog()))
+        return 0
+    if args.name.endswith((".urdf", ".xml")):
+        key = "urdf" if args.name.endswith(".urdf") else "mjcf"
+        spec = RobotSpec(builtin=None, **{key: args.name})
+    else:
+        spec = RobotSpec(builtin=args.name)
+    print("\n".join(describe_robot(load_robot(spec, "."))))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="taskdsl",
@@ -77,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("schema", help="print the JSON Schema of the spec format")
     p.set_defaults(func=_cmd_schema)
+
+    p = sub.add_parser("robots", help="list the robots a spec may name; with NAME, its joints and frames")
+    p.add_argument("name", nargs="?", help="a robot name, or a URDF/MJCF file")
+    p.set_defaults(func=_cmd_robots)
 
     p = sub.add_parser("inspect", help="print the resolved hierarchy: levels, tasks, dimensions, bounds")
     p.add_argument("spec")

@@ -503,3 +503,40 @@ def _read_only(v: np.ndarray) -> np.ndarray:
     a = np.array(v, dtype=float)
     a.setflags(write=False)
     return a
+
+
+def describe_robot(robot: Robot) -> list[str]:
+    """Lines describing a loaded robot: its file, each joint (kind, range, velocity and torque limit) and
+    its task frames (``taskdsl robots NAME``)."""
+    lines = [f"{robot.name}: {robot.nq} joints, from {robot.urdf_path}"]
+    if robot.locked_joints:
+        lines.append("  locked: " + ", ".join(f"{name} = {value:g}" for name, value in robot.locked_joints))
+    for i, name in enumerate(robot.joint_names):
+        joint = robot.model.joints[i + 1]
+        prismatic = joint.shortname().startswith("JointModelP")
+        unit, speed, force = ("m", "m/s", "N") if prismatic else ("rad", "rad/s", "Nm")
+        lines.append(
+            f"  joint {name}: {'prismatic' if prismatic else 'revolute'}, [{robot.position_lower[i]:.4g}, "
+            f"{robot.position_upper[i]:.4g}] {unit}, velocity {robot.velocity_limit[i]:.4g} {speed}, "
+            f"torque {robot.torque_limit[i]:.4g} {force}"
+        )
+    lines.append("  frames: " + ", ".join(robot.frame_names))
+    return lines
+
+
+def robot_catalog() -> list[str]:
+    """One line per robot name: where it comes from and whether it is available (``taskdsl robots``)."""
+    lines = []
+    for name in builtin_robot_names():
+        if name in BUILTIN_ROBOTS:
+            lines.append(f"{name}: built in")
+            continue
+        arm = NAMED_ARMS[name]
+        found = named_arm_file(name)
+        about = f" ({arm.about})" if arm.about else ""
+        lines.append(
+            f"{name}: {arm.distribution}{about}, {found}"
+            if found is not None
+            else f"{name}: {arm.distribution} not installed (pip install -e '.[robots]')"
+        )
+    return lines

@@ -176,7 +176,12 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
                 where(scene, "friction" if key == "frictionloss" else key, scene_loc),
             )
         for name, value in zip(robot.joint_names, given, strict=True):
-            setattr(joint_by_name[name], key, float(value))
+            if key == "damping":  # MuJoCo 4: (linear, higher-order) coefficients; the spec sets the linear one
+                coefficients = np.array(joint_by_name[name].damping, dtype=float)
+                coefficients[0] = value
+                joint_by_name[name].damping = coefficients
+            else:
+                setattr(joint_by_name[name], key, float(value))
     for name, limit in zip(robot.joint_names, np.asarray(robot.torque_limit, dtype=float), strict=False):
         motor = mjspec.add_actuator()
         motor.name = f"motor_{name}"

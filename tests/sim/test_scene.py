@@ -166,7 +166,8 @@ def test_missing_robot_file(tmp_path, robot):
 
 
 def test_unreadable_robot_mesh(tmp_path, robot):
-    """A URDF that Pinocchio reads but whose mesh file is missing: MuJoCo's error, located."""
+    """A URDF that Pinocchio reads but whose mesh file is missing: refused when the robot is loaded
+    (validate and compile too, not only the simulation), naming the mesh and where it was looked for."""
     text = robot.urdf_path.read_text().replace(
         '<geometry><cylinder radius="0.04" length="0.078"/></geometry>\n    </visual>',
         '<geometry><mesh filename="missing_hand.stl"/></geometry>\n    </visual>',
@@ -174,7 +175,5 @@ def test_unreadable_robot_mesh(tmp_path, robot):
     )
     urdf = tmp_path / "arm.urdf"
     urdf.write_text(text)
-    user_robot = load_robot(RobotSpec(builtin=None, urdf=str(urdf)), tmp_path)
-    spec = Spec(name="mesh", tasks=(), robot=RobotSpec(builtin=None, urdf=str(urdf)))
-    with pytest.raises(SpecError, match="missing_hand.stl"):
-        build_scene(spec, user_robot)
+    with pytest.raises(SpecError, match=r"mesh 'missing_hand.stl' not found \(looked for .*missing_hand.stl\)"):
+        load_robot(RobotSpec(builtin=None, urdf=str(urdf)), tmp_path)
