@@ -10,6 +10,7 @@ import pytest
 
 from taskdsl import pipeline
 from taskdsl.errors import SpecError
+from taskdsl.model import load_robot
 from tests.conftest import SHIPPED_SPECS, SPECS
 
 TABLE2 = SPECS / "table2_point_to_point.yaml"
@@ -26,6 +27,10 @@ def table2_dir(tmp_path_factory):
 def test_every_shipped_spec_compiles_and_steps(spec, compiled):
     controller, hierarchy = compiled(spec)
     q0 = [0.0, 0.5, 0.0, -1.2, 0.0, 0.8, 0.0][: controller.n]
+    # Inside the robot's own joint range (the xArm7's joint 4 starts at -0.19 rad).
+    loaded = pipeline.load(spec)
+    robot = load_robot(loaded.robot, loaded.base_dir)
+    q0 = [min(max(q, lo), hi) for q, lo, hi in zip(q0, robot.position_lower, robot.position_upper, strict=True)]
     controller.reset(q0)
     result = controller.step(q0, q0)
     assert result.status == 0, result.level_status
