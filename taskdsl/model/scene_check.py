@@ -54,6 +54,16 @@ def scene_robot_diagnostics(spec: Spec, robot: Robot, control_rate: float | None
     except SpecError as exc:
         out += exc.diagnostics
     out += _control_period(scene, scene_loc, control_rate)
+    for key in ("armature", "damping", "friction"):
+        values = getattr(scene, key)
+        if values is not None and len(values) not in (1, robot.nq):
+            out.append(
+                Diagnostic(
+                    where(scene, key, scene_loc),
+                    f"scene.{key} has {len(values)} values; give one or {robot.nq} (one per joint: "
+                    f"{', '.join(robot.joint_names)})",
+                )
+            )
     if scene.tool is not None and scene.tool.frame not in robot.frame_names:
         out.append(
             Diagnostic(

@@ -569,6 +569,9 @@ def scene_diagnostics(scene: SceneSpec) -> list[Diagnostic]:
     out.diagnostics += duplicate_name_diagnostics(scene.obstacles, "obstacle")
     for disturbance in scene.disturbances:
         _disturbance(out, disturbance)
+    for key, what in (("armature", "kg m^2"), ("damping", "Nm s/rad"), ("friction", "Nm")):
+        if getattr(scene, key) is not None:
+            _vector_all(out, scene, key, getattr(scene, key), f"scene {key} ({what})", strict=False)
     return out.diagnostics
 
 

@@ -268,3 +268,24 @@ def test_robots_command_lists_names_joints_and_frames() -> None:
     assert one.returncode == 0
     assert "  joint joint2: revolute, [-2.059, 2.094] rad, velocity 3.14 rad/s, torque 50 Nm" in one.stdout
     assert one.stdout.rstrip().endswith("link7, link_eef")
+
+
+@pytest.mark.parametrize(
+    "scene,expected",
+    [
+        ("friction: -1", "8:13: scene friction (Nm) must be >= 0, got -1"),
+        ("damping: [1, 2]", "8:12: scene.damping has 2 values; give one or 7 (one per joint: joint1, joint2"),
+    ],
+)
+def test_scene_joint_dynamics_are_checked_by_validate(tmp_path: Path, scene: str, expected: str) -> None:
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(
+        "taskdsl: 1\nname: dyn\nrobot: xarm7\n"
+        "tasks:\n  - {name: reach, priority: 1, type: position, frame: link_eef, target: [0.4, 0.1, 0.4], gain: 1}\n"
+        f"scene:\n  timestep: 1 ms\n  {scene}\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-m", "taskdsl", "validate", str(spec)], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 2
+    assert f"{spec}:{expected}" in result.stderr
