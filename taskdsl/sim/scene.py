@@ -162,7 +162,7 @@ def build_scene(spec: Spec, robot, *, control_rate: float | None = None) -> Scen
         )
     # Joint dynamics: the scene's values, else the robot's armature (the same as Pinocchio's) and
     # the damping and friction MuJoCo read from the file (URDF <dynamics>, MJCF joint attributes).
-    armature = np.asarray(robot.armature, dtype=float)
+    armature = tuple(float(a) for a in robot.armature)
     for key, values in (("armature", scene.armature), ("damping", scene.damping), ("frictionloss", scene.friction)):
         if key == "armature" and values is None:
             values = armature
@@ -354,7 +354,7 @@ def _collada_to_stl(mesh: Path, assets: dict[str, bytes], urdf_name: str) -> str
         return None
     try:
         loaded = trimesh.load(str(mesh), force="mesh")
-        data = loaded.export(file_type="stl")
+        data = loaded.export(None, file_type="stl")
     except Exception as exc:  # noqa: BLE001  (trimesh and pycollada raise anything on a bad file)
         note_once(f"{urdf_name}: cannot convert {mesh} ({type(exc).__name__}: {exc}); the simulation leaves it out")
         return None

@@ -479,14 +479,7 @@ class SpecReader(NodeReader):
             "tool": lambda n: None if self.is_null(n) else self._tool(n),
             "obstacles": lambda n: self._list(n, "obstacles", self._obstacle),
             "disturbances": lambda n: self._list(n, "disturbances", self._disturbance),
-            **{
-                key: (
-                    lambda n, key=key: (
-                        None if self.is_null(n) else self.vector(n, Dimension.DIMENSIONLESS, f"scene {key}")
-                    )
-                )
-                for key in ("armature", "damping", "friction")
-            },
+            **{key: self._joint_values(key) for key in ("armature", "damping", "friction")},
         }
         failed: set[str] = set()
         field_locs = self.read(entries, readers, values, failed)
@@ -496,6 +489,14 @@ class SpecReader(NodeReader):
         scene = SceneSpec(**values, loc=self.loc(node), field_locs=field_locs)
         self.mark_unloaded(scene, failed, entries, "scene")
         return scene
+
+    def _joint_values(self, key: str) -> Reader:
+        """Reader of a scene key with one value or one per joint, in SI units (armature, damping, friction)."""
+
+        def read(node: Node) -> tuple[float, ...] | None:
+            return None if self.is_null(node) else self.vector(node, Dimension.DIMENSIONLESS, f"scene {key}")
+
+        return read
 
     def _list(self, node: Node, what: str, read: Callable[[Node, int], Any]) -> tuple:
         if self.is_null(node):
