@@ -24,6 +24,7 @@ from taskdsl.errors import SpecError
 from taskdsl.levels.bounds import joint_velocity_bounds
 from taskdsl.levels.strategy import STRATEGIES, Strategy
 from taskdsl.model import Robot, SymbolicKinematics
+from taskdsl.model.robot import joint_limits
 from taskdsl.spec.types import Spec
 from taskdsl.tasks import ParameterTable, TaskRows, bind_tasks, make_context
 
@@ -137,21 +138,39 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         lower_default, upper_default = robot.position_lower, robot.position_upper
     q_lower = parameters.add("limits.position_lower", lower_default)
     q_upper = parameters.add("limits.position_upper", upper_default)
+    # Each with the spec's limits by joint name over it (taskdsl.model.joint_limits).
     velocity = parameters.add(
         "limits.velocity",
-        _per_joint(limits.velocity, n, "limits.velocity", limits.loc)
-        if limits.velocity is not None
-        else robot.velocity_limit,
+        joint_limits(
+            robot,
+            limits,
+            "velocity",
+            _per_joint(limits.velocity, n, "limits.velocity", limits.loc)
+            if limits.velocity is not None
+            else robot.velocity_limit,
+        ),
     )
     acceleration = parameters.add(
         "limits.acceleration",
-        _per_joint(limits.acceleration, n, "limits.acceleration", limits.loc)
-        if limits.acceleration is not None
-        else np.full(n, DEFAULT_ACCELERATION),
+        joint_limits(
+            robot,
+            limits,
+            "acceleration",
+            _per_joint(limits.acceleration, n, "limits.acceleration", limits.loc)
+            if limits.acceleration is not None
+            else np.full(n, DEFAULT_ACCELERATION),
+        ),
     )
     torque = parameters.add(
         "limits.torque",
-        _per_joint(limits.torque, n, "limits.torque", limits.loc) if limits.torque is not None else robot.torque_limit,
+        joint_limits(
+            robot,
+            limits,
+            "torque",
+            _per_joint(limits.torque, n, "limits.torque", limits.loc)
+            if limits.torque is not None
+            else robot.torque_limit,
+        ),
     )
 
     context = make_context(robot, kinematics, parameters, stiffness, spec.source or "<spec>")

@@ -32,7 +32,7 @@ from taskdsl.model.robot_files import (
 )
 from taskdsl.resources import robots_dir
 from taskdsl.spec.check import one_of
-from taskdsl.spec.types import RobotSpec
+from taskdsl.spec.types import LimitsSpec, RobotSpec
 
 #: Reflected rotor inertia of each LWR IV joint, kg m^2. URDF cannot carry armature, so it
 #: lives here and is applied to Pinocchio (``model.armature``) and, by the simulation, to
@@ -540,3 +540,61 @@ def robot_catalog() -> list[str]:
             else f"{name}: {arm.distribution} not installed (pip install -e '.[robots]')"
         )
     return lines
+
+
+#: A limit's unit names by kind of joint, for messages: limit -> (revolute, prismatic).
+_LIMIT_UNITS = {"velocity": ("rad/s", "m/s"), "acceleration": ("rad/s^2", "m/s^2"), "torque": ("Nm", "N")}
+
+
+def is_prismatic(robot: Robot, index: int) -> bool:
+    """Whether joint ``index`` (in the order of q) is prismatic (its units are m, m/s, m/s^2, N)."""
+    return bool(robot.model.joints[index + 1].shortname().startswith("JointModelP"))
+
+
+def joint_limits(robot: Robot, limits: LimitsSpec, key: str, values: np.ndarray) -> np.ndarray:
+    """A limit per joint: ``values`` (the spec's vector or the robot's), with the spec's limits by joint name
+    (``limits: {velocity: {joint1: 90 deg/s, finger: 0.05 m/s}}``) over it.
+
+    A limit above the robot file's own (velocity, torque) is said on stderr: allowed, since files are often
+    conservative or wrong, but worth knowing.
+
+    Raises:
+        SpecError: located at the joint's name: an unknown joint, or a unit of the wrong kind for the joint
+            (rotational units for a prismatic joint, linear ones for a revolute joint).
+    """
+    out = np.array(values, dtype=float)
+    problems: list[Diagnostic] = []
+    for limit, joint, value, kind in limits.by_joint:
+        if limit != key:
+            continue
+        where = limits.where(f"{key}.{joint}") or limits.where(key) or limits.loc
+        if joint not in robot.joint_names:
+            problems.append(
+                Diagnostic(where, f"{key} limit for unknown joint '{joint}'; {one_of(joint, robot.joint_names)}")
+            )
+            continue
+        i = robot.joint_names.index(joint)
+        prismatic = is_prismatic(robot, i)
+        if (kind == "rotational" and prismatic) or (kind == "linear" and not prismatic):
+            unit = _LIMIT_UNITS[key][1 if prismatic else 0]
+            problems.append(
+                Diagnostic(
+                    where,
+                    f"{key} limit of '{joint}' is in {kind} units, but '{joint}' is "
+                    f"{'prismatic' if prismatic else 'revolute'}; give it in {unit}",
+                )
+            )
+            continue
+        out[i] = value
+    if problems:
+        raise SpecError(problems)
+    own = {"velocity": robot.velocity_limit, "torque": robot.torque_limit}.get(key)
+    if own is not None:
+        for i, joint in enumerate(robot.joint_names):
+            if np.isfinite(own[i]) and own[i] > 0 and out[i] > own[i] * (1 + 1e-9):
+                unit = _LIMIT_UNITS[key][1 if is_prismatic(robot, i) else 0]
+                note_once(
+                    f"limits.{key} of '{joint}' ({out[i]:.4g} {unit}) exceeds the robot file's "
+                    f"{own[i]:.4g} {unit} ({robot.urdf_path.name})"
+                )
+    return out

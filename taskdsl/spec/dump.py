@@ -141,9 +141,26 @@ def _limits(limits: LimitsSpec) -> dict[str, Any]:
     if limits.position is not None:
         lower, upper = limits.position
         values["position"] = [_vector(lower), _vector(upper)]
+    units = {
+        "velocity": ("rad/s", "m/s"),
+        "acceleration": ("rad/s^2", "m/s^2"),
+        "torque": ("Nm", "N"),
+    }
     for key in ("velocity", "acceleration", "torque"):
         value = getattr(limits, key)
-        if value is not None:
+        named = [(joint, v, kind) for limit, joint, v, kind in limits.by_joint if limit == key]
+        if named and value is not None:
+            raise TaskdslError(
+                f"limits.{key} has both values for every joint and values by joint name, which YAML cannot hold "
+                "together; give one of them"
+            )
+        if named:
+            rotational, linear = units[key]
+            values[key] = {
+                joint: v if kind == "number" else f"{v!r} {rotational if kind == 'rotational' else linear}"
+                for joint, v, kind in named
+            }
+        elif value is not None:
             values[key] = _vector(value)
     return _ordered("limits", values)
 

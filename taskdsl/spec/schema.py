@@ -103,9 +103,9 @@ def json_schema(robots: Iterable[str] = ()) -> dict[str, Any]:
                                 {"type": "null"},
                             ]
                         },
-                        "velocity": _nullable(_vector((Dimension.ANGULAR_VELOCITY,))),
-                        "acceleration": _nullable(_vector((Dimension.ANGULAR_ACCELERATION,))),
-                        "torque": _nullable(_vector((Dimension.TORQUE,))),
+                        "velocity": _per_joint_limit(Dimension.ANGULAR_VELOCITY, Dimension.LINEAR_VELOCITY),
+                        "acceleration": _per_joint_limit(Dimension.ANGULAR_ACCELERATION, Dimension.LINEAR_ACCELERATION),
+                        "torque": _per_joint_limit(Dimension.TORQUE, Dimension.FORCE),
                     },
                 ),
                 "tasks": {"type": "array", "minItems": 1, "items": _task()},
@@ -174,6 +174,12 @@ def _object(section: str, properties: dict[str, dict[str, Any]]) -> dict[str, An
     if REQUIRED.get(section):
         result["required"] = list(REQUIRED[section])
     return result
+
+
+def _per_joint_limit(rotational: Dimension, linear: Dimension) -> dict[str, Any]:
+    """One value, one per joint, or {joint: value} with the joint's own (rotational or linear) unit."""
+    by_name = {"type": "object", "additionalProperties": _quantity((rotational, linear))}
+    return {"anyOf": [_vector((rotational,)), by_name, {"type": "null"}]}
 
 
 def _quantity(dimensions: tuple[Dimension, ...]) -> dict[str, Any]:

@@ -15,6 +15,7 @@ from typing import Any
 
 from yaml import MappingNode, Node, ScalarNode, SequenceNode
 
+from taskdsl.errors import Location
 from taskdsl.spec.check import IDENTIFIER
 from taskdsl.spec.keys import KEYS
 from taskdsl.spec.task_types import TASK_TYPES
@@ -34,7 +35,7 @@ from taskdsl.spec.types import (
     TaskSpec,
     ToolSpec,
 )
-from taskdsl.spec.units import Dimension
+from taskdsl.spec.units import Dimension, unit_dimension
 from taskdsl.spec.yaml_intake import NodeReader, Reader, all_read
 
 
@@ -303,21 +304,55 @@ class SpecReader(NodeReader):
         if entries is None:
             return LimitsSpec()
         values: dict[str, Any] = {}
+        by_joint: list[tuple[str, str, float, str]] = []
+        joint_locs: dict[str, Location] = {}
         readers: dict[str, Reader] = {
             "position": self._position_limits,
-            "velocity": lambda n: (
-                None if self.is_null(n) else self.vector(n, Dimension.ANGULAR_VELOCITY, "velocity limit")
-            ),
-            "acceleration": lambda n: (
-                None if self.is_null(n) else self.vector(n, Dimension.ANGULAR_ACCELERATION, "acceleration limit")
-            ),
-            "torque": lambda n: None if self.is_null(n) else self.vector(n, Dimension.TORQUE, "torque limit"),
+            **{
+                key: self._joint_limit_reader(key, rotational, linear, by_joint, joint_locs)
+                for key, rotational, linear in (
+                    ("velocity", Dimension.ANGULAR_VELOCITY, Dimension.LINEAR_VELOCITY),
+                    ("acceleration", Dimension.ANGULAR_ACCELERATION, Dimension.LINEAR_ACCELERATION),
+                    ("torque", Dimension.TORQUE, Dimension.FORCE),
+                )
+            },
         }
         failed: set[str] = set()
         field_locs = self.read(entries, readers, values, failed)
-        limits = LimitsSpec(**values, loc=self.loc(node), field_locs=field_locs)
+        values = {key: value for key, value in values.items() if value != ()}  # a mapping: by joint only
+        field_locs.update(joint_locs)
+        limits = LimitsSpec(**values, by_joint=tuple(by_joint), loc=self.loc(node), field_locs=field_locs)
         self.mark_unloaded(limits, failed, entries, "limits")
         return limits
+
+    def _joint_limit_reader(
+        self,
+        key: str,
+        rotational: Dimension,
+        linear: Dimension,
+        by_joint: list[tuple[str, str, float, str]],
+        joint_locs: dict[str, Location],
+    ) -> Reader:
+        """A limit: one value, one per joint, or a mapping {joint: value} in the joint's own units (rotational
+        or linear); a mapping's entries go to ``by_joint`` and the reader returns ``()``."""
+
+        def read(node: Node) -> tuple[float, ...] | None:
+            if self.is_null(node):
+                return None
+            if not isinstance(node, MappingNode):
+                return self.vector(node, rotational, f"{key} limit")
+            for key_node, value_node in node.value:
+                joint = self.string(key_node, f"a joint name in the {key} limit")
+                value = self.number(value_node, (rotational, linear), f"{key} limit of '{joint}'")
+                if joint is None or value is None:
+                    continue
+                dimension = unit_dimension(self.value(value_node))
+                kind = "number" if dimension is None else ("rotational" if dimension == rotational else "linear")
+                by_joint.append((key, joint, value, kind))
+                joint_locs[f"{key}.{joint}"] = self.loc(key_node)
+            return ()
+
+        return read
 
     def _position_limits(self, node: Node) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
         if self.is_null(node):

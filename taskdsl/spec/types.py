@@ -391,9 +391,26 @@ class ControllerSpec(_Located):
         check_kinds(self, _CONTROLLER_SPEC_KINDS)
 
 
+def _is_joint_limits(value: Any) -> bool:
+    return isinstance(value, tuple) and all(
+        isinstance(item, tuple)
+        and len(item) == 4
+        and item[0] in ("velocity", "acceleration", "torque")
+        and isinstance(item[1], str)
+        and _is_real(item[2])
+        and item[3] in JOINT_UNIT_KINDS
+        for item in value
+    )
+
+
+#: How a limit given per joint by name was written: in rotational units (rad/s, deg/s^2, Nm), in
+#: linear ones (m/s, m/s^2, N), or as a plain number (SI of whichever kind the joint is).
+JOINT_UNIT_KINDS = ("rotational", "linear", "number")
+
 _LIMITS_SPEC_KINDS: dict[str, Kind] = {
     "position": _optional(PAIR),
     **dict.fromkeys(("velocity", "acceleration", "torque"), _optional(VECTOR)),
+    "by_joint": (_is_joint_limits, "(limit, joint, value, unit kind) entries"),
 }
 
 
@@ -405,10 +422,15 @@ class LimitsSpec(_Located):
     velocity: Vector | None = None  # rad/s (symmetric)
     acceleration: Vector | None = None  # rad/s^2 (symmetric)
     torque: Vector | None = None  # Nm (symmetric)
+    #: Limits of single joints by name, over the vectors above (YAML: ``velocity: {joint1: 90 deg/s}``):
+    #: (limit, joint, SI value, unit kind: one of :data:`JOINT_UNIT_KINDS`). A prismatic joint's are in
+    #: m/s, m/s^2 and N.
+    by_joint: tuple[tuple[str, str, float, str], ...] = ()
     loc: Location | None = field(default=None, compare=False)
     field_locs: dict[str, Location] = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "by_joint", _tuple(self.by_joint))
         position = _as_list(self.position)
         if isinstance(position, (list, tuple)) and len(position) == 2:
             position = (as_vector(position[0]), as_vector(position[1]))

@@ -27,6 +27,8 @@ class Dimension(enum.Enum):
     ANGULAR_VELOCITY = "angular velocity"
     ANGULAR_ACCELERATION = "angular acceleration"
     LENGTH = "length"
+    LINEAR_VELOCITY = "linear velocity"
+    LINEAR_ACCELERATION = "linear acceleration"
     FORCE = "force"
     TORQUE = "torque"
     TIME = "time"
@@ -53,6 +55,10 @@ UNITS: dict[str, tuple[Dimension, float]] = {
     "m": (Dimension.LENGTH, 1.0),
     "cm": (Dimension.LENGTH, 1e-2),
     "mm": (Dimension.LENGTH, 1e-3),
+    "m/s": (Dimension.LINEAR_VELOCITY, 1.0),
+    "mm/s": (Dimension.LINEAR_VELOCITY, 1e-3),
+    "m/s^2": (Dimension.LINEAR_ACCELERATION, 1.0),
+    "m/s²": (Dimension.LINEAR_ACCELERATION, 1.0),
     "N": (Dimension.FORCE, 1.0),
     "kN": (Dimension.FORCE, 1e3),
     "Nm": (Dimension.TORQUE, 1.0),
@@ -176,3 +182,13 @@ def describe_value(value: object) -> str:
     if isinstance(value, (list, tuple)):
         return "a list"
     return repr(value)
+
+
+def unit_dimension(value: object) -> Dimension | None:
+    """The dimension of the unit a quantity string names (``"0.05 m/s"`` -> LINEAR_VELOCITY); ``None`` for a
+    plain number or an unknown unit."""
+    if not isinstance(value, str):
+        return None
+    match = _QUANTITY_RE.match(value)
+    unit = match.group(2) if match else None
+    return UNITS[unit][0] if unit in UNITS else None
