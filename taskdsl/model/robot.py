@@ -586,6 +586,16 @@ def joint_limits(robot: Robot, limits: LimitsSpec, key: str, values: np.ndarray)
             )
             continue
         out[i] = value
+    if key in ("velocity", "torque"):
+        missing = [joint for joint, v in zip(robot.joint_names, out, strict=True) if not (np.isfinite(v) and v > 0)]
+        if missing:
+            problems.append(
+                Diagnostic(
+                    limits.where(key) or limits.loc,
+                    f"no {key} limit for {', '.join(missing)}: the robot file gives none (or 0); set limits.{key}, "
+                    f"e.g. {{{key}: {{{missing[0]}: {'90 deg/s' if key == 'velocity' else '50 Nm'}}}}}",
+                )
+            )
     if problems:
         raise SpecError(problems)
     own = {"velocity": robot.velocity_limit, "torque": robot.torque_limit}.get(key)

@@ -14,6 +14,7 @@ import pinocchio as pin
 import pytest
 
 from taskdsl import pipeline
+from taskdsl.errors import SpecError
 from taskdsl.model import load_robot
 from taskdsl.sim.metrics import final_task_error, limit_violations, status_counts
 from taskdsl.sim.run import simulate
@@ -66,3 +67,15 @@ def test_shipped_xarm7_spec_runs_on_the_mjcf(xarm7_mjcf: Path, tmp_path: Path) -
     assert status_counts(log) == {0: len(log.t)}
     assert all(v == 0 for v in limit_violations(log).values())
     assert final_task_error(log, "reach") < 1e-3
+
+
+def test_mjcf_without_velocity_limits_asks_for_them(xarm7_mjcf: Path, tmp_path: Path) -> None:
+    spec = pipeline.load(SPECS / "xarm7_reach.yaml")
+    spec = dataclasses.replace(
+        spec,
+        robot=RobotSpec(builtin=None, mjcf=str(xarm7_mjcf)),
+        limits=dataclasses.replace(spec.limits, velocity=None),
+    )
+    with pytest.raises(SpecError, match=r"no velocity limit for joint1, .*: the robot file gives none \(or 0\); set"):
+        pipeline.compile(spec, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
