@@ -55,7 +55,8 @@ def test_a_good_scene_and_no_scene_validate():
 
 
 def test_mujoco_errors_about_the_robot_file_are_located_at_the_robot(tmp_path):
-    """A mesh that Pinocchio never opens but MuJoCo does: the error points at `robot:`, not `scene:`."""
+    """A mesh that Pinocchio never opens but MuJoCo would: the error points at `robot:`, not `scene:`, and
+    comes when the robot is loaded (validate and compile refuse it too)."""
     text = (
         (robots_dir() / "lwr4.urdf")
         .read_text()
@@ -72,9 +73,8 @@ def test_mujoco_errors_about_the_robot_file_are_located_at_the_robot(tmp_path):
         "scene:\n  initial: [0, 0, 0, 0, 0, 0, 0]\n  duration: 1 s\n"
     )
     spec = load_spec(tmp_path / "s.yaml")
-    robot = load_robot(spec.robot, tmp_path)
     with pytest.raises(SpecError) as caught:
-        build_scene(spec, robot, control_rate=500)
+        load_robot(spec.robot, tmp_path)
     (diagnostic,) = caught.value.diagnostics
     assert (diagnostic.location.line, diagnostic.location.col) == (4, 3), str(diagnostic)
     assert "missing_hand.stl" in diagnostic.message and "robot file" in diagnostic.message
