@@ -1,4 +1,4 @@
-"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare.
+"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare, studio.
 
 Errors taskdsl raises on purpose (:class:`~taskdsl.errors.TaskdslError`) are printed as
 located messages, without a traceback, and exit with their class's status
@@ -113,6 +113,10 @@ def build_parser() -> argparse.ArgumentParser:
         add_sim_parser = None
     if add_sim_parser is not None:
         add_sim_parser(sub)
+
+    from taskdsl.studio.cli import add_studio_parser  # needs no optional package until it runs
+
+    add_studio_parser(sub)
     return parser
 
 
