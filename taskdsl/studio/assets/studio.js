@@ -6,7 +6,7 @@
   const post = (path, body) => fetch(path, { method: "POST", headers: { "Content-Type": "application/json" },
     body: JSON.stringify(body) }).then(r => r.json());
   const info = await (await fetch("api/describe")).json();
-  const stats = window.studioStats = { frames: 0, plotUpdates: 0, started: performance.now(), info };
+  const stats = window.studioStats = { frames: 0, plotUpdates: 0, draws: 0, started: performance.now(), info };
   $("title").textContent = `taskdsl studio: ${info.spec}`;
   const view = StudioView.create($("view"));
   if (view) { view.setGeometry(info.geometry); $("view-note").textContent = "drag: rotate, wheel: zoom"; }
@@ -26,7 +26,7 @@
     });
     const width = Math.max(300, $("plots").clientWidth - 12);
     const u = new uPlot({ width, height: 130, series, legend: { show: labels.length <= 3 }, scales: { x: { time: false } },
-      hooks: { draw: [u => drawCursor(u)] } }, [[], ...series.slice(1).map(() => [])], box);
+      hooks: { draw: [u => { drawCursor(u); if (u === plots[0]?.u) stats.draws++; }] } }, [[], ...series.slice(1).map(() => [])], box);
     const plot = { u, data: [[], ...series.slice(1).map(() => [])] };
     plots.push(plot);
     return plot;
@@ -53,10 +53,13 @@
   let dirty = false;
   function redraw() {
     dirty = false;
+    const began = performance.now();
     for (const p of plots) p.u.setData(p.data);
     stats.plotUpdates++;
+    stats.drawMs = performance.now() - began;
   }
-  function markDirty() { if (!dirty) { dirty = true; requestAnimationFrame(redraw); } }
+  // At most one redraw per 20 ms, and none while nothing arrives (an idle page costs nothing).
+  function markDirty() { if (!dirty) { dirty = true; setTimeout(redraw, 20); } }
 
   function showFrame(f) {
     stats.frames++; stats.last = f;
@@ -72,8 +75,9 @@
   }
   setInterval(() => {  // the page's update rate over the last second
     const now = performance.now();
-    stats.rate = (stats.plotUpdates - (stats.prevUpdates || 0)) / ((now - (stats.prevTime || stats.started)) / 1000);
-    stats.prevUpdates = stats.plotUpdates; stats.prevTime = now;
+    // Plot draws per second (the canvas actually redrawn, counted on the first plot).
+    stats.rate = (stats.draws - (stats.prevDraws || 0)) / ((now - (stats.prevTime || stats.started)) / 1000);
+    stats.prevDraws = stats.draws; stats.prevTime = now;
     $("rate").textContent = `${stats.rate.toFixed(0)} updates/s`;
   }, 1000);
 
