@@ -8,7 +8,9 @@
   const info = await (await fetch("api/describe")).json();
   const stats = window.studioStats = { frames: 0, plotUpdates: 0, draws: 0, started: performance.now(), info };
   $("title").textContent = `taskdsl studio: ${info.spec}`;
-  const view = StudioView.create($("view"));
+  // ?view=off or ?plots=off: without the 3D view or the plots (for a slow machine; the benchmark's split)
+  const options = new URLSearchParams(location.search);
+  const view = options.get("view") === "off" ? null : StudioView.create($("view"));
   if (view) { view.setGeometry(info.geometry); $("view-note").textContent = "drag: rotate, wheel: zoom"; }
   else $("view-note").textContent = "no WebGL in this browser: 3D view off";
 
@@ -17,7 +19,7 @@
   const plots = [];
   function addPlot(title, labels, withBounds, id) {
     const box = document.createElement("div"); box.className = "plot"; box.id = id;
-    box.innerHTML = `<h4></h4>`; box.querySelector("h4").textContent = title; $("plots").appendChild(box);
+    box.innerHTML = `<h4></h4>`; box.querySelector("h4").textContent = `${title} [${labels.join(", ")}]`; $("plots").appendChild(box);
     const series = [{}];
     labels.forEach((l, i) => {
       const c = palette[i % palette.length];
@@ -25,7 +27,7 @@
       if (withBounds) { series.push({ label: l + " min", stroke: c, dash: [4, 4], width: 1 }); series.push({ label: l + " max", stroke: c, dash: [1, 3], width: 1 }); }
     });
     const width = Math.max(300, $("plots").clientWidth - 12);
-    const u = new uPlot({ width, height: 130, series, legend: { show: labels.length <= 3 }, scales: { x: { time: false } },
+    const u = new uPlot({ width, height: 130, series, legend: { show: false }, cursor: { show: false }, scales: { x: { time: false } },
       hooks: { draw: [u => { drawCursor(u); if (u === plots[0]?.u) stats.draws++; }] } }, [[], ...series.slice(1).map(() => [])], box);
     const plot = { u, data: [[], ...series.slice(1).map(() => [])] };
     plots.push(plot);
@@ -50,27 +52,34 @@
     const out = []; v[0].forEach((x, i) => out.push(x, v[1][i], v[2][i])); return out;
   }
   const norm = (x, lo, hi) => (hi > lo ? (x - lo) / (hi - lo) : null);
-  let dirty = false;
+  // One redraw (plots, 3D view, header) at most every REDRAW_MS, and none while nothing
+  // arrives: 25 Hz on screen from 50 frames per second, and an idle page costs nothing.
+  const REDRAW_MS = 40;
+  let dirty = false, latest = null;
   function redraw() {
     dirty = false;
     const began = performance.now();
-    for (const p of plots) p.u.setData(p.data);
+    if (options.get("plots") !== "off") for (const p of plots) p.u.setData(p.data);
+    if (latest) {
+      const f = latest;
+      if (view && f.poses) view.setPoses(f.poses);
+      $("clock").textContent = `t = ${f.t.toFixed(3)} s`;
+      if (f.tasks !== undefined) {
+        const status = f.error ? f.error : (f.status !== 0 ? `controller status ${f.status}` : (f.pushing ? "pushing" : "ok"));
+        if ($("status").textContent !== status) { $("status").textContent = status; $("status").className = status === "ok" || status === "pushing" ? "" : "bad"; }
+      }
+    }
     stats.plotUpdates++;
     stats.drawMs = performance.now() - began;
   }
-  // At most one redraw per 20 ms, and none while nothing arrives (an idle page costs nothing).
-  function markDirty() { if (!dirty) { dirty = true; setTimeout(redraw, 20); } }
+  function markDirty() { if (!dirty) { dirty = true; setTimeout(redraw, REDRAW_MS); } }
 
   function showFrame(f) {
     stats.frames++; stats.last = f;
     for (const [name, v] of Object.entries(f.tasks)) if (taskPlots[name]) pushRow(taskPlots[name], f.t, taskRow(v));
     pushRow(slackPlot, f.t, f.slacks.map(s => s.reduce((a, b) => a + Math.abs(b ?? 0), 0)));
     pushRow(jointPlot, f.t, f.q.map((q, i) => norm(q, f.q_lower[i], f.q_upper[i])));
-    if (view) view.setPoses(f.poses);
-    $("clock").textContent = `t = ${f.t.toFixed(3)} s`;
-    const bad = f.status !== 0 || f.error;
-    $("status").textContent = f.error ? f.error : (f.status !== 0 ? `controller status ${f.status}` : (f.pushing ? "pushing" : "ok"));
-    $("status").className = bad ? "bad" : "";
+    latest = f;
     markDirty();
   }
   setInterval(() => {  // the page's update rate over the last second
@@ -102,7 +111,8 @@
 
   function buildControls(controls) {
     const root = $("controls"); root.innerHTML = "";
-    for (const c of controls) {
+    const general = c => c.name.startsWith("controller.") || c.name.startsWith("limits.");
+    for (const c of [...controls.filter(c => !general(c)), ...controls.filter(general)]) {  // the tasks' first
       const box = document.createElement("div"); box.className = "control"; box.dataset.name = c.name;
       const head = document.createElement("div"); head.className = "name";
       head.textContent = `${c.name}${c.unit ? " [" + c.unit + "]" : ""}${c.kind === "diagonal" ? " (diagonal)" : ""}`;
@@ -182,9 +192,8 @@
       if (busy) { wanted = t; return; }
       busy = true;
       const f = await (await fetch(`api/replay?t=${t}`)).json();
-      cursorT = f.t; stats.last = f;
-      $("replay-time").textContent = `${f.t.toFixed(3)} s`; $("clock").textContent = `t = ${f.t.toFixed(3)} s`;
-      if (view) view.setPoses(f.poses);
+      cursorT = f.t; stats.last = f; latest = f;
+      $("replay-time").textContent = `${f.t.toFixed(3)} s`;
       markDirty(); busy = false;
       if (wanted !== null) { const w = wanted; wanted = null; seek(w); }
     }

@@ -64,7 +64,7 @@ const StudioView = (() => {
   }
 
   function create(canvas) {
-    const gl = canvas.getContext("webgl", { antialias: true });
+    const gl = canvas.getContext("webgl", { antialias: false })  // MSAA costs a software renderer dearly;
     if (!gl) return null;
     const prog = gl.createProgram();
     for (const [type, src] of [[gl.VERTEX_SHADER, VS], [gl.FRAGMENT_SHADER, FS]]) {
@@ -86,12 +86,21 @@ const StudioView = (() => {
     }
     function shared(name, make) { return cache[name] || (cache[name] = upload(make())); }
     let parts = [], poses = null;
-    const cam = { yaw: -0.6, pitch: 0.45, dist: 2.6, target: [0.3, 0, 0.45] };
+    // From the robot's back left: the scenes put their obstacles in front of it (+x).
+    const cam = { yaw: -2.1, pitch: 0.4, dist: 3.2, target: [0.4, 0.1, 0.4] };
+    const DEFAULT_RGBA = "0.5,0.5,0.5,1";  // MuJoCo's default: the page picks colours then
 
     function setGeometry(geoms) {
       parts = [];
       geoms.forEach((g, i) => {
-        const [a, b, c] = g.size, color = g.rgba;
+        const [a, b, c] = g.size;
+        let color = g.rgba;
+        if (color.join(",") === DEFAULT_RGBA) {
+          if (g.type === "plane") color = [0.78, 0.8, 0.8, 1];
+          else if (g.static) color = [0.55, 0.6, 0.7, 0.85];
+          else if (g.name.startsWith("taskdsl_tool")) color = [0.85, 0.2, 0.15, 1];
+          else color = i % 2 ? [0.95, 0.6, 0.2, 1] : [0.9, 0.5, 0.15, 1];
+        }
         const add = (buf, scale, offset) => parts.push({ geom: i, buf, scale, offset: offset || [0, 0, 0], color });
         if (g.type === "sphere") add(shared("sphere", () => sphere(16)), [a, a, a]);
         else if (g.type === "ellipsoid") add(shared("sphere", () => sphere(16)), [a, b, c]);
