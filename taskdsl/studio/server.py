@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import socket
 import threading
 from collections.abc import Iterator
@@ -59,8 +60,6 @@ async def _body(request: Request) -> dict[str, Any]:
     raw = await request.body()
     if len(raw) > _MAX_BODY:
         raise ValueError(f"request body over {_MAX_BODY} bytes")
-    import json
-
     data = json.loads(raw or b"{}")
     if not isinstance(data, dict):
         raise ValueError("the request body must be a JSON object")
@@ -87,8 +86,9 @@ def build_app(studio: Studio, token: str, port: int) -> AccessGuard:
         if studio.replay is not None:
             return JSONResponse({"mode": "replay", **studio.replay.describe()})
         info = await run_in_threadpool(studio.session.describe)
-        assert studio.editor is not None
-        return JSONResponse({"mode": "live", "path": studio.editor.path, "text": studio.editor.read(), **info})
+        editor = studio.editor
+        text = editor.read() if editor is not None else ""
+        return JSONResponse({"mode": "live", "path": editor.path if editor else "", "text": text, **info})
 
     async def state(request: Request) -> Response:
         if studio.session is None:
@@ -162,8 +162,8 @@ def build_app(studio: Studio, token: str, port: int) -> AccessGuard:
         except TaskdslError as exc:
             return JSONResponse({"ok": False, "saved": True, "diagnostics": [], "error": str(exc)})
         await run_in_threadpool(session.swap(checked.spec, controller).wait, 5.0)
-        if session.error:
-            return JSONResponse({"ok": False, "saved": True, "diagnostics": [], "error": session.error})
+        if session.swap_error:
+            return JSONResponse({"ok": False, "saved": True, "diagnostics": [], "error": session.swap_error})
         return JSONResponse({"ok": True, "saved": True, "digest": controller.manifest["spec_digest"]})
 
     async def replay_frame(request: Request) -> Response:

@@ -114,7 +114,8 @@ class LiveSession:
         self._lock = threading.Lock()  # guards the frames and the published state
         self._frame_ready = threading.Condition(self._lock)
         self.playing = playing
-        self.error: str | None = None
+        self.error: str | None = None  # why the run stopped (until a reset)
+        self.swap_error: str | None = None  # why the last swap was refused
         self.stats = Stats()
         self.swaps = 0
         self._run = self._new_run(spec, controller)
@@ -235,7 +236,8 @@ class LiveSession:
                     self._set_element(controller, part, index, value)
                 if part == "controller.stiffness":  # the arm's impedance is the controller's K
                     _match_impedance(self._run.arm, controller)
-            self._publish()
+            if not self.playing:  # a running simulation shows the change in its next frame
+                self._publish()
 
         return self.submit(apply)
 
@@ -270,8 +272,10 @@ class LiveSession:
         controller.set_parameter(name, block)
 
     def play(self, playing: bool) -> threading.Event:
+        """Runs or pauses the simulation (after a failure it stays paused until a reset)."""
+
         def apply() -> None:
-            self.playing = playing
+            self.playing = playing and self.error is None
             self._reset_pacing()
 
         return self.submit(apply)
@@ -281,7 +285,8 @@ class LiveSession:
 
         def apply() -> None:
             self.playing = False
-            self._advance(1)
+            if self.error is None:
+                self._advance(1)
 
         return self.submit(apply)
 
@@ -326,7 +331,12 @@ class LiveSession:
             run = self._run
             q_v = run.loop.q_v[run.loop.rows - run.loop.origin].copy()
             qdot_prev = run.controller.qdot_prev
-            new = self._new_run(spec, controller, arm=run.arm, q_v=q_v)
+            self.swap_error = None
+            try:
+                new = self._new_run(spec, controller, arm=run.arm, q_v=q_v)
+            except TaskdslError as exc:  # it does not fit this run: the old controller goes on
+                self.swap_error = str(exc)
+                return
             new.controller.qdot_prev = qdot_prev
             new.step, new.pushes = run.step, run.pushes
             _match_impedance(new.arm, controller)
@@ -367,13 +377,18 @@ class LiveSession:
             if command is not None:
                 try:
                     command()
-                except TaskdslError as exc:  # a swap that does not fit: the run goes on
-                    self.error = str(exc)
+                except Exception as exc:  # noqa: BLE001  (the thread outlives a failed command; the page shows it)
+                    self.error = f"internal error in a studio command ({type(exc).__name__}: {exc}); please report it"
                 continue
             if not self.playing:
                 continue
             began = time.perf_counter()
-            self._advance(self._run.steps_per_chunk)
+            try:
+                self._advance(self._run.steps_per_chunk)
+            except Exception as exc:  # noqa: BLE001  (the thread and the page outlive it; reset restarts)
+                self.error = f"internal error in the simulation ({type(exc).__name__}: {exc}); please report it"
+                self.playing = False
+                continue
             now = time.perf_counter()
             self.stats.busy_seconds += now - began
             ahead = (self._run.arm.time - self._pace_sim) - (now - self._pace_wall)
@@ -428,8 +443,12 @@ class LiveSession:
             doubles = run.raw[0][rows - 1]
             ints = run.raw[1][rows - 1]
         else:
+            # A look at the controller's answer now (the run at rest, or a parameter set while
+            # paused), not a step of the run: the previous velocity, which the acceleration
+            # limit starts from, is put back.
+            qdot_prev = controller.qdot_prev
             result = controller.step(run.arm.q.copy(), run.loop.q_v[run.loop.rows - run.loop.origin].copy())
-            controller.qdot_prev = np.zeros(controller.n)  # a look, not a step: the run starts from rest
+            controller.qdot_prev = qdot_prev
             doubles, ints = result.raw
 
         def field_of(name: str) -> np.ndarray:

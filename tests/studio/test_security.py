@@ -164,3 +164,36 @@ def test_cli_exit_codes(tmp_path):
     proc = _studio_cli(str(bad), "--no-browser")
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and f"{bad}:5:" in err and "positon" in err
+
+
+def post(url: str, path: str, token: str, body: dict) -> tuple[int, dict]:
+    request = urllib.request.Request(
+        base_of(url) + path,
+        data=json.dumps(body).encode(),
+        headers={"X-Studio-Token": token, "Content-Type": "application/json"},
+        method="POST",
+    )
+    try:
+        with urllib.request.urlopen(request, timeout=60) as response:
+            return response.status, json.loads(response.read())
+    except urllib.error.HTTPError as exc:
+        return exc.code, json.loads(exc.read())
+
+
+def test_save_with_an_error_writes_the_file_and_keeps_the_controller(served):
+    studio, url, token = served
+    original = studio.editor.read()
+    digest = studio.session.state()["digest"]
+    broken = original.replace("gain: 0.3", "gain: -3 m")
+    try:
+        status, reply = post(url, "/api/save", token, {"text": broken})
+        assert status == 200 and reply["saved"] and not reply["ok"]
+        assert reply["diagnostics"] and all(
+            d["text"].startswith(f"{studio.editor.path}:") for d in reply["diagnostics"]
+        )
+        assert Path(studio.editor.path).read_text() == broken
+        assert studio.session.state()["digest"] == digest
+    finally:
+        studio.editor.save(original)
+    assert post(url, "/api/control", token, {"action": "explode"})[0] == 400
+    assert post(url, "/api/parameter", token, {"name": "nope", "value": 1})[0] == 400

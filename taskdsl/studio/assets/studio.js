@@ -53,8 +53,8 @@
   }
   const norm = (x, lo, hi) => (hi > lo ? (x - lo) / (hi - lo) : null);
   // One redraw (plots, 3D view, header) at most every REDRAW_MS, and none while nothing
-  // arrives: 25 Hz on screen from 50 frames per second, and an idle page costs nothing.
-  const REDRAW_MS = 40;
+  // arrives: up to 40 Hz on screen from 50 frames per second, and an idle page costs nothing.
+  const REDRAW_MS = 25;
   let dirty = false, latest = null;
   function redraw() {
     dirty = false;
