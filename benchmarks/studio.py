@@ -38,7 +38,7 @@ def machine() -> str:
 
 def measure_page(browser, url: str, studio) -> dict[str, object]:
     """Playing, then paused, for WINDOW s each: the page's rates and main-thread CPU."""
-    page = browser.new_page(viewport={"width": 1500, "height": 900})
+    page = browser.new_page(viewport={"width": 1500, "height": 900}, bypass_csp=True)  # Playwright evaluates strings
     page.goto(url)
     page.wait_for_function("window.studioStats && window.studioStats.frames > 5", timeout=30000)
     cdp = page.context.new_cdp_session(page)

@@ -40,6 +40,14 @@ ASSETS = Path(__file__).resolve().parent / "assets"
 #: How long the websocket waits for a frame before it checks the connection again.
 FRAME_WAIT = 0.5
 _MAX_BODY = 2_000_000
+#: The page loads nothing from elsewhere (CSP), sends its URL (with the token) to no one
+#: (Referrer-Policy) and is not cached.
+PAGE_HEADERS = {
+    "Cache-Control": "no-store",
+    "Content-Security-Policy": "default-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data:",
+    "Referrer-Policy": "no-referrer",
+    "X-Content-Type-Options": "nosniff",
+}
 
 
 @dataclass
@@ -70,7 +78,7 @@ def build_app(studio: Studio, token: str, port: int) -> AccessGuard:
     """The ASGI application: the routes behind the access guard."""
 
     async def index(request: Request) -> Response:
-        response = FileResponse(ASSETS / "index.html", headers={"Cache-Control": "no-store"})
+        response = FileResponse(ASSETS / "index.html", headers=PAGE_HEADERS)
         # The page's own requests (scripts, API, websocket) then carry the token as a cookie
         # that no other site's page sends (SameSite=Strict) and no script reads (HttpOnly).
         response.set_cookie(COOKIE, token, httponly=True, samesite="strict", path="/")

@@ -48,7 +48,9 @@ def page(served, tmp_path_factory):
         browser = p.chromium.launch(
             executable_path=CHROMIUM, args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
         )
-        page = browser.new_page(viewport={"width": 1500, "height": 900})
+        page = browser.new_page(
+            viewport={"width": 1500, "height": 900}, bypass_csp=True
+        )  # Playwright evaluates strings
         errors: list[str] = []
         page.on("pageerror", lambda exc: errors.append(str(exc)))
         page.goto(url)
@@ -135,3 +137,19 @@ def test_valid_edit_hot_swaps_the_controller(page, served, tmp_path):
     wait_for(lambda: state(url, token)["t"] > t0 + 0.2, 5, "the simulation to go on with the new controller")
     page.screenshot(path=str(artefact_dir(tmp_path) / "studio_swapped.png"))
     assert not page.errors
+
+
+def test_page_runs_under_its_content_security_policy(served):
+    """Without Playwright's CSP bypass: the page's own scripts need no eval and nothing from elsewhere."""
+    _, url, _ = served
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM)
+        page = browser.new_page()
+        blocked: list[str] = []
+        page.on("console", lambda m: blocked.append(m.text) if "Content Security Policy" in m.text else None)
+        page.on("pageerror", lambda exc: blocked.append(str(exc)))
+        page.goto(url)
+        sync_api.expect(page.locator("#clock")).not_to_have_text("t = 0.000 s", timeout=20000)
+        sync_api.expect(page.locator(".CodeMirror")).to_have_count(1)
+        browser.close()
+    assert not blocked

@@ -53,7 +53,7 @@ def test_replay_page_scrubs(sim_folder):
             assert json.loads(response.read())["t"] == pytest.approx(0.2, abs=0.002)
         with sync_api.sync_playwright() as p:
             browser = p.chromium.launch(executable_path=chromium)
-            page = browser.new_page()
+            page = browser.new_page(bypass_csp=True)  # Playwright evaluates strings
             page.goto(url)
             page.wait_for_function("window.studioStats && window.studioStats.last", timeout=20000)
             assert page.locator("#editor-box").is_hidden() and page.locator("#timeline").is_visible()

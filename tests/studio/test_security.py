@@ -57,6 +57,7 @@ def test_token_opens_the_page_and_its_cookie_carries_it(served):
     assert status == 200 and b"taskdsl studio" in body
     cookie = headers["set-cookie"]
     assert f"{COOKIE}={token}" in cookie and "HttpOnly" in cookie and "SameSite=strict" in cookie
+    assert headers["referrer-policy"] == "no-referrer" and "default-src 'self'" in headers["content-security-policy"]
     assert get(base_of(url) + "/assets/studio.js", {"Cookie": f"{COOKIE}={token}"})[0] == 200
     assert get(base_of(url) + "/api/state", {"X-Studio-Token": token})[0] == 200
 
