@@ -139,17 +139,15 @@ def test_valid_edit_hot_swaps_the_controller(page, served, tmp_path):
     assert not page.errors
 
 
-def test_page_runs_under_its_content_security_policy(served):
+def test_page_runs_under_its_content_security_policy(page, served):
     """Without Playwright's CSP bypass: the page's own scripts need no eval and nothing from elsewhere."""
     _, url, _ = served
-    with sync_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM)
-        page = browser.new_page()
-        blocked: list[str] = []
-        page.on("console", lambda m: blocked.append(m.text) if "Content Security Policy" in m.text else None)
-        page.on("pageerror", lambda exc: blocked.append(str(exc)))
-        page.goto(url)
-        sync_api.expect(page.locator("#clock")).not_to_have_text("t = 0.000 s", timeout=20000)
-        sync_api.expect(page.locator(".CodeMirror")).to_have_count(1)
-        browser.close()
+    strict = page.context.browser.new_page()
+    blocked: list[str] = []
+    strict.on("console", lambda m: blocked.append(m.text) if "Content Security Policy" in m.text else None)
+    strict.on("pageerror", lambda exc: blocked.append(str(exc)))
+    strict.goto(url)
+    sync_api.expect(strict.locator("#clock")).not_to_have_text("t = 0.000 s", timeout=20000)
+    sync_api.expect(strict.locator(".CodeMirror")).to_have_count(1)
+    strict.close()
     assert not blocked

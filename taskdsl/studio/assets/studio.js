@@ -8,9 +8,10 @@
   const info = await (await fetch("api/describe")).json();
   const stats = window.studioStats = { frames: 0, plotUpdates: 0, draws: 0, started: performance.now(), info };
   $("title").textContent = `taskdsl studio: ${info.spec}`;
-  // ?view=off or ?plots=off: without the 3D view or the plots (for a slow machine; the benchmark's split)
+  // ?view=off, ?view=half or ?plots=off: without the 3D view or the plots (for a slow machine; the benchmark's split)
   const options = new URLSearchParams(location.search);
-  const view = options.get("view") === "off" ? null : StudioView.create($("view"));
+  // ?view=half: the 3D view at half resolution (a quarter of the pixels, for software WebGL).
+  const view = options.get("view") === "off" ? null : StudioView.create($("view"), options.get("view") === "half" ? 0.5 : 1);
   if (view) { view.setGeometry(info.geometry); $("view-note").textContent = "drag: rotate, wheel: zoom"; }
   else $("view-note").textContent = "no WebGL in this browser: 3D view off";
 
@@ -54,15 +55,18 @@
   const norm = (x, lo, hi) => (hi > lo ? (x - lo) / (hi - lo) : null);
   // One redraw (plots, 3D view, header) at most every REDRAW_MS, and none while nothing
   // arrives: up to 40 Hz on screen from 50 frames per second, and an idle page costs nothing.
-  const REDRAW_MS = 25;
-  let dirty = false, latest = null;
+  const REDRAW_MS = 25, VIEW_MS = 50;
+  let dirty = false, latest = null, lastView = -1e9, viewed = null;
+  const replaying = info.mode === "replay";
   function redraw() {
     dirty = false;
     const began = performance.now();
     if (options.get("plots") !== "off") for (const p of plots) p.u.setData(p.data);
     if (latest) {
       const f = latest;
-      if (view && f.poses) view.setPoses(f.poses);
+      // The 3D view at most every VIEW_MS: with software WebGL it costs more than all plots.
+      if (view && f.poses && (began - lastView >= VIEW_MS || replaying)) { view.setPoses(f.poses); lastView = began; viewed = f; }
+      else if (view && f !== viewed) setTimeout(markDirty, VIEW_MS);  // the last pose is drawn too
       $("clock").textContent = `t = ${f.t.toFixed(3)} s`;
       if (f.tasks !== undefined) {
         const status = f.error ? f.error : (f.status !== 0 ? `controller status ${f.status}` : (f.pushing ? "pushing" : "ok"));

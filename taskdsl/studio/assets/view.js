@@ -63,7 +63,7 @@ const StudioView = (() => {
     return { p, n, idx };
   }
 
-  function create(canvas) {
+  function create(canvas, resolution = 1) {  // resolution: canvas pixels per CSS pixel and dpr
     const gl = canvas.getContext("webgl", { antialias: false })  // MSAA costs a software renderer dearly;
     if (!gl) return null;
     const prog = gl.createProgram();
@@ -133,7 +133,8 @@ const StudioView = (() => {
     let pending = false;
     function draw() {
       pending = false;
-      const dpr = window.devicePixelRatio || 1, w = canvas.clientWidth * dpr, h = canvas.clientHeight * dpr;
+      const dpr = (window.devicePixelRatio || 1) * resolution;
+      const w = Math.round(canvas.clientWidth * dpr), h = Math.round(canvas.clientHeight * dpr);
       if (canvas.width !== w || canvas.height !== h) { canvas.width = w; canvas.height = h; }
       gl.viewport(0, 0, canvas.width, canvas.height);
       gl.clearColor(0.87, 0.89, 0.9, 1); gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
