@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import os
+import sys
 import webbrowser
 from typing import TextIO
 
 from taskdsl.studio.security import new_token
 from taskdsl.studio.server import Studio, bind_loopback, make_server, url_of
+
+
+def _has_display() -> bool:
+    return sys.platform in ("darwin", "win32") or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def load_studio(spec: str | None, replay: str | None, *, paused: bool = False) -> Studio:
@@ -40,10 +46,17 @@ def open_studio(*, spec: str | None, replay: str | None, port: int, browser: boo
         sock.close()
         raise
     token = new_token()
-    url = url_of(sock.getsockname()[1], token)
+    bound = sock.getsockname()[1]
+    url = url_of(bound, token)
     print(f"studio: {url}", file=out, flush=True)
-    if browser:
+    if browser and _has_display():
         webbrowser.open(url)
+    elif browser:  # a text-mode browser would take over the terminal
+        print(
+            f"taskdsl: no display here: open the URL in a browser on your machine after "
+            f"ssh -L {bound}:127.0.0.1:{bound} <this host>",
+            file=sys.stderr,
+        )
     if studio.session is not None:
         studio.session.start()
     try:

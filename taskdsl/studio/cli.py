@@ -7,9 +7,10 @@ and opens a browser on it (unless ``--no-browser``); runs until Ctrl-C (status 1
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 
-from taskdsl.errors import SpecError, exit_code_help
+from taskdsl.errors import SpecError, ToolchainError, exit_code_help
 
 
 def add_studio_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -36,11 +37,17 @@ def run_studio_command(args: argparse.Namespace) -> int:
     Raises:
         SpecError: the spec does not validate, or the arguments do not fit (status 2).
         OSError: the port is taken (status 1).
+        ToolchainError: starlette or uvicorn is not installed (status 3).
     """
     if (args.spec is None) == (args.replay is None):
         raise SpecError("give a spec file, or --replay OUT_DIR (not both)")
     if not 0 <= args.port <= 65535:
         raise SpecError(f"--port must be 0 (a free port) to 65535; got {args.port}")
+    missing = [name for name in ("starlette", "uvicorn") if importlib.util.find_spec(name) is None]
+    if missing:
+        raise ToolchainError(
+            f"taskdsl studio needs {' and '.join(missing)}: pip install 'taskdsl[studio]' (in a clone: -e '.[studio]')"
+        )
     from taskdsl.studio.app import open_studio
 
     return open_studio(
