@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from taskdsl.spec.keys import ROW_DIMENSIONS
-from taskdsl.spec.units import UNITS, Dimension
+from taskdsl.spec.task_types import task_type
+from taskdsl.spec.units import si_unit
 
 #: Parameters with a fixed unit, by name.
 _NAMED_UNITS = {
@@ -33,24 +33,17 @@ _UNBOUNDED = 1e20
 TARGET = ".target"
 
 
-def si_unit(dimension: Dimension) -> str:
-    """The SI unit of ``dimension`` (the first one :data:`UNITS` lists for it)."""
-    for unit, (dim, factor) in UNITS.items():
-        if dim is dimension and factor == 1.0:
-            return unit
-    return ""
-
-
 def _row_units(task: dict[str, Any]) -> list[str]:
-    dims = ROW_DIMENSIONS.get(task["type"], ())
+    """The SI unit of each of the task's rows (``""`` where the type gives none)."""
     rows = list(task["rows"])
-    if len(dims) == 1:  # joint tasks and expressions: every row alike
-        return [si_unit(dims[0])] * len(rows)
-    if len(dims) == 6 and len(set(dims)) == 2:
-        # pose, wrench: the second half (angles, torques) is named r*/t*; the rows are the
-        # task's subspace, so a row's name says which half it is from.
-        return [si_unit(dims[3] if row[:1] in ("r", "t") else dims[0]) for row in rows]
-    return [si_unit(d) for d in dims[: len(rows)]] if len(dims) >= len(rows) else [""] * len(rows)
+    described = task_type(task["type"])
+    if described is None:
+        return [""] * len(rows)
+    dims = set(described.dimensions)
+    if len(dims) == 1:  # joint tasks, expressions, position, orientation: every row alike
+        return [si_unit(dims.pop()) or ""] * len(rows)
+    # pose, wrench: the rows are the task's subspace, named after the type's rows.
+    return [si_unit(dim) or "" if (dim := described.dimension_of(row)) is not None else "" for row in rows]
 
 
 def _range(unit: str, kind: str, value: float) -> tuple[float, float]:

@@ -20,7 +20,7 @@ from taskdsl.errors import Diagnostic, SpecError
 from taskdsl.resources import cache_dir
 from taskdsl.runtime import Controller
 from taskdsl.spec import Spec
-from taskdsl.spec.load import MAX_BYTES, loads_spec
+from taskdsl.spec.load import MAX_BYTES
 
 
 def diagnostic_json(diagnostic: Diagnostic) -> dict[str, Any]:
@@ -65,7 +65,7 @@ class SpecEditor:
         if len(text.encode("utf-8")) > MAX_BYTES:
             return Checked(None, (Diagnostic(None, f"the spec is over {MAX_BYTES} bytes"),))
         try:
-            spec = loads_spec(text, self.path)
+            spec = pipeline.loads(text, self.path)
             pipeline.validate(spec)
         except SpecError as exc:
             return Checked(None, tuple(exc.diagnostics))

@@ -25,8 +25,8 @@ import numpy as np
 from taskdsl.errors import SimulationError, TaskdslError
 from taskdsl.runtime import Controller
 from taskdsl.sim import ImpedanceArm, build_scene
+from taskdsl.sim.arm import DAMPING_RATIO
 from taskdsl.sim.loop import ImpedanceLoop
-from taskdsl.sim.run import DAMPING_RATIO
 from taskdsl.sim.scene import initial_configuration, scene_of
 from taskdsl.spec import Spec
 from taskdsl.studio.controls import TARGET, parameter_controls
