@@ -1,4 +1,4 @@
-"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare.
+"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare, sweep, tune.
 
 Errors taskdsl raises on purpose (:class:`~taskdsl.errors.TaskdslError`) are printed as
 located messages, without a traceback, and exit with their class's status
@@ -113,6 +113,11 @@ def build_parser() -> argparse.ArgumentParser:
         add_sim_parser = None
     if add_sim_parser is not None:
         add_sim_parser(sub)
+
+    from taskdsl.sweep.cli import add_sweep_parser, add_tune_parser  # loads neither Dask nor Optuna
+
+    add_sweep_parser(sub)
+    add_tune_parser(sub)
     return parser
 
 

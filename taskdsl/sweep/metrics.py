@@ -1,0 +1,82 @@
+"""The one place the sweep takes its measures from ``taskdsl compare`` (the adapter).
+
+compare's measures live in :mod:`taskdsl.sim.compare` (and the time to enter in
+:mod:`taskdsl.sim.summary`) today; they move to ``taskdsl.sim.metrics`` (issue 13). Only this
+module imports them, so repointing the imports below is the whole change.
+
+:func:`run_metrics` turns one simulation log into one flat row of numbers (column name ->
+float), the same for every run of a sweep so that the table has one schema:
+
+* ``<task>.final_error``, ``<task>.inside_fraction``, ``<task>.time_to_enter`` (NaN: not
+  inside at the end), per task;
+* ``violation.position|velocity|acceleration|torque`` (largest excess, 0: kept) and
+  ``violations``, the number of those four limits that were broken;
+* ``jerk``: the integrated joint jerk, rad/s^2;
+* ``steps`` and ``status.<NAME>`` per status code of the step (``status.LEVEL_FAILED`` for
+  k > 0), the count of steps that returned it;
+* ``step_time_us``: median compiled step time (a timing: see :data:`TIMING_COLUMNS`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from taskdsl.codegen.emit import STATUS_CODES
+from taskdsl.sim.compare import LIMIT_KINDS, median_step_time, score_log
+from taskdsl.sim.log import SimLog
+from taskdsl.sim.summary import entered_at
+
+#: The hard-limit kinds, in column order.
+VIOLATION_KINDS: tuple[str, ...] = tuple(LIMIT_KINDS.values())
+#: Status columns: one per named code of the step, and one for "the QP of level k failed".
+STATUS_COLUMNS: tuple[str, ...] = tuple(f"status.{name}" for name, _, _ in STATUS_CODES) + ("status.LEVEL_FAILED",)
+_STATUS_BY_CODE = {code: f"status.{name}" for name, code, _ in STATUS_CODES}
+
+
+def metric_columns(task_names: tuple[str, ...] | list[str]) -> list[str]:
+    """Every metric column of a run of a spec with these tasks, in table order."""
+    columns = []
+    for name in task_names:
+        columns += [f"{name}.final_error", f"{name}.inside_fraction", f"{name}.time_to_enter"]
+    columns += [f"violation.{kind}" for kind in VIOLATION_KINDS] + ["violations", "jerk", "sim_time", "steps"]
+    return columns + list(STATUS_COLUMNS)
+
+
+def status_counts(status: np.ndarray) -> dict[str, float]:
+    """How many steps returned each status code (the step's codes, k > 0 counted together)."""
+    counts = dict.fromkeys(STATUS_COLUMNS, 0.0)
+    codes, numbers = np.unique(np.asarray(status, dtype=np.int64), return_counts=True)
+    for code, number in zip(codes.tolist(), numbers.tolist(), strict=True):
+        column = "status.LEVEL_FAILED" if code > 0 else _STATUS_BY_CODE.get(code)
+        if column is not None:
+            counts[column] += float(number)
+    return counts
+
+
+def run_metrics(log: SimLog, manifest: dict[str, Any]) -> dict[str, float]:
+    """The metric columns of one run's log (see the module's docstring); NaN where a measure
+    has no value (an empty log, a task never inside its bounds)."""
+    score = score_log("sweep", log, manifest)
+    row: dict[str, float] = {}
+    for task in score.tasks:
+        value, lower, upper = log.task(task.name)
+        enter = entered_at(log.t, value, lower, upper) if len(log) else None
+        row[f"{task.name}.final_error"] = float(task.final_error)
+        row[f"{task.name}.inside_fraction"] = float(task.inside_fraction)
+        row[f"{task.name}.time_to_enter"] = math.nan if enter is None else float(enter)
+    for kind in VIOLATION_KINDS:
+        row[f"violation.{kind}"] = float(score.violations.get(kind, math.nan))
+    row["violations"] = float(sum(1 for kind in VIOLATION_KINDS if score.violations.get(kind, 0.0) > 0.0))
+    row["jerk"] = float(score.jerk) if score.jerk is not None else math.nan
+    row["sim_time"] = float(score.sim_time)
+    row["steps"] = float(len(log))
+    row.update(status_counts(log["status"] if len(log) else np.zeros(0)))
+    return row
+
+
+def step_time_us(controller, log: SimLog) -> float:
+    """Median compiled step time over the logged states, microseconds (a timing)."""
+    return float(median_step_time(controller, log)) if len(log) else math.nan
