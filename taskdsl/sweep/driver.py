@@ -188,6 +188,8 @@ def sweep(
     except KeyboardInterrupt:
         bar.close()
         journal.close()
+        # The journal is the record: a Ctrl-C between its write and rows.append must not drop a row.
+        rows = results.read_journal(folder)
         write_outputs(folder, rows, plan, prepared, metric)
         raise Interrupted(
             f"sweep interrupted: {len(rows)} of {len(plan.runs)} runs finished and written to {folder}; "

@@ -114,11 +114,17 @@ def run_serial(tasks: Sequence[tuple], on_row: Callable[[dict], None]) -> None:
         on_row(execute_run(*args))
 
 
+def _same(value: Any) -> Any:
+    return value
+
+
 def run_on_dask(client, tasks: Sequence[tuple], on_row: Callable[[dict], None], *, tag: str = "run") -> None:
     """Submit every task to ``client`` and hand each row to ``on_row`` as it finishes.
 
-    The arguments the tasks share (the spec, the keys, the shipped controller) are scattered
-    to every worker once, not sent with each task.
+    The arguments the tasks share (the spec, the keys, the shipped controller) go to the
+    cluster once, as the results of small tasks that return them: unlike scattered data,
+    such a result is recomputed when the worker holding it dies, so a killed worker never
+    strands the runs that depend on it.
     """
     from distributed import as_completed
 
@@ -126,7 +132,7 @@ def run_on_dask(client, tasks: Sequence[tuple], on_row: Callable[[dict], None], 
 
     def scattered(value: Any) -> Any:
         if id(value) not in shared:
-            shared[id(value)] = client.scatter(value, broadcast=True, hash=False)
+            shared[id(value)] = client.submit(_same, value, key=f"taskdsl-{tag}-shared-{time.time_ns()}", pure=False)
         return shared[id(value)]
 
     futures = {}

@@ -1,0 +1,158 @@
+"""taskdsl sweep / tune end to end: real simulations, real Dask processes on 127.0.0.1."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import time
+
+from taskdsl.cli import main
+from taskdsl.sweep.worker import TIMING_COLUMNS
+
+from .conftest import TABLE2, TASKDSL
+
+# 2 x 2 grid of a runtime parameter and a scene value, short runs: 4 runs, one controller.
+GRID = [
+    "--set", "controller.regularization=0.01,0.05",
+    "--set", "scene.initial=[0.77, -0.54, 0.59, 0.86, 1.36, 1.24, -1.83],[0.7, -0.6, 0.6, 0.9, 1.3, 1.2, -1.8]",
+    "--duration", "0.4",
+]  # fmt: skip
+
+
+def outcome(folder) -> list[dict[str, str]]:
+    """results.csv without the timing columns."""
+    with open(folder / "results.csv", newline="") as f:
+        return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS} for row in csv.DictReader(f)]
+
+
+def cli(*args: str, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run([str(TASKDSL), *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_bad_keys_and_values_are_located_errors_and_write_nothing(tmp_path, capsys):
+    cases = {
+        "controller.regularisation=0.1": "unknown sweep key 'controller.regularisation'; available: controller.",
+        "limits.torque=-1": "--set limits.torque: limits.torque: got -1; allowed: values >= 0",
+        "scene.initial=[0,0]": "scene.initial: got 2 values; allowed: 7 numbers",
+        "reach.gain=abc": "reach.gain: got 'abc'; allowed:",
+        "keep_orientation.min=0": "filled from the initial configuration",
+        "controller.strategy=magic": "unknown strategy 'magic'",
+        "reach.gain": "expected KEY=VALUES",
+    }
+    for argument, message in cases.items():
+        out = tmp_path / "out"
+        assert main(["sweep", str(TABLE2), "--set", argument, "--workers", "0", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert message in err, err
+        assert "Traceback" not in err
+        assert not out.exists()
+    assert main(["sweep", str(TABLE2), "--random", "reach.gain=1:3", "--workers", "0", "--out", str(out)]) == 2
+    assert "--samples" in capsys.readouterr().err
+    assert main(["sweep", str(TABLE2), "--scheduler", "localhost", "--out", str(out)]) == 2
+    assert "--scheduler: 'localhost': expected a scheduler address" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_results_identical_serial_two_local_workers_and_a_dask_cluster(tmp_path, make_cluster):
+    serial, local, remote = tmp_path / "serial", tmp_path / "local", tmp_path / "remote"
+    assert main(["sweep", str(TABLE2), *GRID, "--workers", "0", "--no-progress", "--out", str(serial)]) == 0
+    done = cli("sweep", str(TABLE2), *GRID, "--workers", "2", "--out", str(local))
+    assert done.returncode == 0, done.stderr
+    assert "ETA" in done.stderr  # the progress bar
+    cluster = make_cluster(2)
+    done = cli("sweep", str(TABLE2), *GRID, "--scheduler", cluster.address, "--out", str(remote))
+    assert done.returncode == 0, done.stderr
+    rows = outcome(serial)
+    assert len(rows) == 4 and {r["status"] for r in rows} == {"ok"}
+    assert outcome(local) == rows
+    assert outcome(remote) == rows
+    # The runs differ (the keys reach the simulation) and the workers both took part.
+    assert len({r["posture.final_error"] for r in rows}) == 4
+    with open(remote / "results.csv", newline="") as f:
+        assert len({row["worker"] for row in csv.DictReader(f)}) == 2
+    # Keys are columns, with the run's seed; Parquet holds the same values, bit for bit.
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(serial / "results.parquet").to_pylist()
+    assert [r["controller.regularization"] for r in table] == [0.01, 0.01, 0.05, 0.05]
+    for from_csv, from_parquet in zip(rows, table, strict=True):
+        for column in ("seed", "jerk", "reach.final_error", "violation.torque", "status.OK"):
+            value = float(from_parquet[column])
+            assert (math.isnan(value) and from_csv[column] == "nan") or float(from_csv[column]) == value
+    assert (serial / "summary.png").stat().st_size > 10_000
+
+
+def test_a_worker_killed_mid_sweep_loses_no_run(tmp_path, make_cluster):
+    cluster = make_cluster(2)
+    out = tmp_path / "killed"
+    argv = [str(TASKDSL), "sweep", str(TABLE2), "--set", "reach.gain=0.5:3:8", "--duration", "1.5",
+            "--scheduler", cluster.address, "--out", str(out)]  # fmt: skip
+    sweep = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = out / "runs.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (journal.exists() and journal.read_text().count("\n") >= 1):
+        time.sleep(0.05)
+    assert journal.exists(), sweep.communicate(timeout=60)
+    victim = cluster.workers[0]
+    os.killpg(victim.pid, signal.SIGKILL)
+    victim.wait(timeout=20)
+    stdout, stderr = sweep.communicate(timeout=240)
+    assert sweep.returncode == 0, stderr
+    rows = outcome(out)
+    assert [int(r["run"]) for r in rows] == list(range(8))
+    assert {r["status"] for r in rows} == {"ok"}, [r["error"] for r in rows]
+
+
+def test_ctrl_c_keeps_finished_rows_and_resume_completes_them(tmp_path):
+    reference, out = tmp_path / "reference", tmp_path / "interrupted"
+    argv = ["sweep", str(TABLE2), "--set", "reach.gain=0.5:3:6", "--duration", "0.6", "--workers", "0"]
+    assert main([*argv, "--no-progress", "--out", str(reference)]) == 0
+    sweep = subprocess.Popen([str(TASKDSL), *argv, "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    journal = out / "runs.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (journal.exists() and journal.read_text().count("\n") >= 2):
+        time.sleep(0.02)
+    sweep.send_signal(signal.SIGINT)
+    _, stderr = sweep.communicate(timeout=120)
+    assert sweep.returncode == 130, stderr
+    assert "--resume" in stderr and "Traceback" not in stderr
+    kept = outcome(out)
+    assert 2 <= len(kept) < 6
+    assert kept == outcome(reference)[: len(kept)] or all(r in outcome(reference) for r in kept)
+    # Without --resume the earlier sweep is not overwritten; with it, the rest runs.
+    again = cli(*argv, "--out", str(out))
+    assert again.returncode == 2 and "give --resume" in again.stderr
+    assert outcome(out) == kept
+    resumed = cli(*argv, "--resume", "--out", str(out))
+    assert resumed.returncode == 0, resumed.stderr
+    assert outcome(out) == outcome(reference)
+    other = cli(*argv[:3], "reach.gain=1,2", *argv[4:], "--resume", "--out", str(out))
+    assert other.returncode == 2 and "another plan" in other.stderr
+
+
+def test_tune_on_the_cluster_writes_the_best_spec_and_the_study(tmp_path, make_cluster):
+    cluster = make_cluster(2)
+    out = tmp_path / "tune"
+    done = cli(
+        "tune", str(TABLE2), "--objective", "reach.final_error", "--minimize", "--param", "reach.gain=0.5:5",
+        "--trials", "4", "--constraint", "violations == 0", "--duration", "0.6", "--scheduler", cluster.address,
+        "--out", str(out),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    with open(out / "study.csv", newline="") as f:
+        trials = list(csv.DictReader(f))
+    assert [int(t["trial"]) for t in trials] == [0, 1, 2, 3]
+    feasible = [t for t in trials if t["feasible"] == "True"]
+    best = min(feasible, key=lambda t: float(t["objective"]))
+    assert float(best["objective"]) == float(best["reach.final_error"])
+    text = (out / "best_spec.yaml").read_text()
+    from taskdsl.spec import loads_spec
+
+    tuned = loads_spec(text)
+    assert next(t for t in tuned.tasks if t.name == "reach").gain == float(best["reach.gain"])
+    assert f"trial {best['trial']}" in text
+    assert json.loads((out / "plan.json").read_text())["options"]["tune"] == "reach.final_error"
