@@ -1,0 +1,97 @@
+"""Throughput of ``taskdsl sweep`` on a local Dask cluster: runs per minute for 1 and 2 workers.
+
+20 runs of 2 s Table II simulations (``specs/table2_point_to_point.yaml``, reach.gain over 20
+values: one compiled controller), on a loopback LocalCluster of W single-threaded worker
+processes. Each cluster is warmed up first (one run per worker: imports, the controller
+written into the worker's temporary folder), then the 20 runs are timed from submission to
+the last result. Overhead per run: (elapsed x W - sum of the runs' own time inside the worker)
+/ runs, i.e. what scheduling, transfer and the driver cost each run, compared with the run
+itself and with the 2 s simulated. Writes benchmarks/results/sweep_throughput.json.
+
+    python benchmarks/sweep_throughput.py   (needs pip install -e '.[sweep]')
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import subprocess
+import time
+from pathlib import Path
+
+from taskdsl.sweep import execute
+from taskdsl.sweep.driver import check_variants, compile_variants, prepare, run_tasks
+from taskdsl.sweep.plan import build_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = ROOT / "specs" / "table2_point_to_point.yaml"
+RUNS, DURATION = 20, 2.0
+
+
+def machine() -> str:
+    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    model = next((line.split(":", 1)[1].strip() for line in out.splitlines() if line.startswith("Model name")), "?")
+    return f"{model}, {len(__import__('os').sched_getaffinity(0))} cores, {platform.platform()}"
+
+
+def measure(prepared, workers: int) -> dict:
+    plan = build_plan(prepared.catalog, [f"reach.gain=0.5:5:{RUNS}"], [], samples=None, seeds=1, pushes=None,
+                      duration=DURATION, base_seed=0, push_body=None)  # fmt: skip
+    warm = build_plan(prepared.catalog, [f"reach.gain=1:2:{workers}"], [], samples=None, seeds=1, pushes=None,
+                      duration=0.2, base_seed=1, push_body=None)  # fmt: skip
+    rows: list[dict] = []
+    with execute.dask_client(workers, None) as client:
+        run_tasks(prepared, warm, warm.runs, workers=workers, scheduler=None, log_dir=None, on_row=lambda r: None,
+                  client=client)  # fmt: skip
+        start = time.perf_counter()
+        run_tasks(prepared, plan, plan.runs, workers=workers, scheduler=None, log_dir=None, on_row=rows.append,
+                  client=client)  # fmt: skip
+        elapsed = time.perf_counter() - start
+    run_times = [r["run_time"] for r in rows]
+    overhead = (elapsed * workers - sum(run_times)) / len(rows)
+    return {
+        "workers": workers,
+        "runs": len(rows),
+        "ok": sum(r["status"] == "ok" for r in rows),
+        "elapsed_s": elapsed,
+        "runs_per_minute": 60.0 * len(rows) / elapsed,
+        "median_run_s": statistics.median(run_times),
+        "median_sim_loop_s": statistics.median(r["wall_time"] for r in rows),
+        "overhead_per_run_s": overhead,
+        "overhead_share_of_run": overhead / statistics.median(run_times),
+        "overhead_share_of_simulated_2s": overhead / DURATION,
+    }
+
+
+def main() -> None:
+    prepared = prepare(SPEC)
+    plan = build_plan(prepared.catalog, [], [], samples=None, seeds=1, pushes=None, duration=DURATION, base_seed=0,
+                      push_body=None)  # fmt: skip
+    check_variants(prepared, plan)
+    compile_variants(prepared, progress=False)
+    load = Path("/proc/loadavg").read_text().split()[:3]
+    results = [measure(prepared, 1), measure(prepared, 2)]
+    report = {
+        "machine": machine(),
+        "load_average_before": load,
+        "load_average_after": Path("/proc/loadavg").read_text().split()[:3],
+        "spec": SPEC.name,
+        "runs": RUNS,
+        "duration_s": DURATION,
+        "results": results,
+        "speedup_2_over_1": results[1]["runs_per_minute"] / results[0]["runs_per_minute"],
+    }
+    out = ROOT / "benchmarks" / "results" / "sweep_throughput.json"
+    out.write_text(json.dumps(report, indent=2) + "\n")
+    for r in results:
+        print(
+            f"{r['workers']} worker(s): {r['runs_per_minute']:.0f} runs/min, median run {r['median_run_s'] * 1e3:.0f} ms, "
+            f"overhead {r['overhead_per_run_s'] * 1e3:.1f} ms/run ({100 * r['overhead_share_of_run']:.1f} % of a run, "
+            f"{100 * r['overhead_share_of_simulated_2s']:.2f} % of 2 s simulated)"
+        )
+    print(f"speed-up 2/1: {report['speedup_2_over_1']:.2f}x; load {load}; {report['machine']}; wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
