@@ -86,7 +86,8 @@ def main() -> None:
     out.write_text(json.dumps(report, indent=2) + "\n")
     for r in results:
         print(
-            f"{r['workers']} worker(s): {r['runs_per_minute']:.0f} runs/min, median run {r['median_run_s'] * 1e3:.0f} ms, "
+            f"{r['workers']} worker(s): {r['runs_per_minute']:.0f} runs/min, "
+            f"median run {r['median_run_s'] * 1e3:.0f} ms, "
             f"overhead {r['overhead_per_run_s'] * 1e3:.1f} ms/run ({100 * r['overhead_share_of_run']:.1f} % of a run, "
             f"{100 * r['overhead_share_of_simulated_2s']:.2f} % of 2 s simulated)"
         )
