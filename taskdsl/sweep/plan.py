@@ -117,6 +117,33 @@ def _split_top_level(text: str) -> list[str]:
     return [p.strip() for p in parts]
 
 
+def _number(text: str) -> int | float | None:
+    """``text`` as an int or a float (``1e6`` too, which YAML 1.1 reads as a string), else ``None``."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return None
+
+
+def _scalar_or_list(text: str, where: Location):
+    """One value of ``--set``: a number, a name, or ``[a, b, ...]`` (numbers as :func:`_number` reads them)."""
+    text = text.strip()
+    if text.startswith("[") and text.endswith("]"):
+        items = [t.strip() for t in text[1:-1].split(",")]
+        numbers = [_number(t) for t in items]
+        if all(n is not None for n in numbers) and items != [""]:
+            return numbers
+    number = _number(text)
+    if number is not None:
+        return number
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        raise SpecError(f"'{text}' is not a number, a [list] or a name", where) from None
+
+
 def _key_and_text(argument: str, option: str) -> tuple[str, str, Location]:
     if "=" not in argument:
         raise SpecError(f"'{argument}': expected KEY=VALUES", Location(option))
@@ -142,10 +169,7 @@ def parse_set(argument: str, catalog: KeyCatalog) -> tuple[Key, tuple[Value, ...
         for part in _split_top_level(text):
             if not part:
                 raise SpecError(f"'{text}': an empty value; give V1,V2,... (vectors as [a, b, ...])", where)
-            try:
-                raw.append(yaml.safe_load(part))
-            except yaml.YAMLError:
-                raise SpecError(f"'{part}' is not a number, a [list] or a name", where) from None
+            raw.append(_scalar_or_list(part, where))
     values = tuple(catalog.check(key, v, where) for v in raw)
     if len(set(map(repr, values))) != len(values):
         raise SpecError(f"'{text}': a value is given twice", where)

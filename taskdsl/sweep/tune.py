@@ -95,7 +95,11 @@ def spec_with_values(spec: Spec, values: dict[str, float]) -> Spec:
             tasks = [dataclasses.replace(t, gain=value) if t.name == section else t for t in tasks]
         else:
             raise SpecError(f"'{name}' cannot be tuned (not a spec field taskdsl can write back)", Location("--param"))
-    return dataclasses.replace(spec, controller=controller, limits=limits, tasks=tuple(tasks))
+    robot = spec.robot
+    if robot.urdf is not None and not Path(robot.urdf).is_absolute() and spec.base_dir is not None:
+        # The copy lives in another folder: its URDF path must not depend on where the spec was.
+        robot = dataclasses.replace(robot, urdf=str((Path(spec.base_dir) / robot.urdf).resolve()))
+    return dataclasses.replace(spec, controller=controller, limits=limits, tasks=tuple(tasks), robot=robot)
 
 
 def tune(

@@ -15,9 +15,10 @@ from taskdsl.sweep.worker import TIMING_COLUMNS
 
 from .conftest import TABLE2, TASKDSL
 
-# 2 x 2 grid of a runtime parameter and a scene value, short runs: 4 runs, one controller.
+# 2 x 2 grid of the arm's stiffness (1e6 Nm/rad goes unstable: a failed run) and the start pose.
 GRID = [
-    "--set", "controller.regularization=0.01,0.05",
+    "--set", "controller.stiffness=200,1e6",
+    "--set", "controller.regularization=0.02",
     "--set", "scene.initial=[0.77, -0.54, 0.59, 0.86, 1.36, 1.24, -1.83],[0.7, -0.6, 0.6, 0.9, 1.3, 1.2, -1.8]",
     "--duration", "0.4",
 ]  # fmt: skip
@@ -42,6 +43,9 @@ def test_bad_keys_and_values_are_located_errors_and_write_nothing(tmp_path, caps
         "keep_orientation.min=0": "filled from the initial configuration",
         "controller.strategy=magic": "unknown strategy 'magic'",
         "reach.gain": "expected KEY=VALUES",
+        "reach.gain=1,1": "a value is given twice",
+        "reach.gain=3:1:0": "START:STOP:N needs",
+        "scene.disturbances.0.force=1": "unknown sweep key 'scene.disturbances.0.force'",
     }
     for argument, message in cases.items():
         out = tmp_path / "out"
@@ -67,7 +71,9 @@ def test_results_identical_serial_two_local_workers_and_a_dask_cluster(tmp_path,
     done = cli("sweep", str(TABLE2), *GRID, "--scheduler", cluster.address, "--out", str(remote))
     assert done.returncode == 0, done.stderr
     rows = outcome(serial)
-    assert len(rows) == 4 and {r["status"] for r in rows} == {"ok"}
+    assert [r["status"] for r in rows] == ["ok", "ok", "failed", "failed"]
+    assert all("went unstable at t = " in r["error"] for r in rows[2:])
+    assert all(0 < float(r["sim_time"]) < 0.4 and r["jerk"] != "nan" for r in rows[2:])  # scored on the partial log
     assert outcome(local) == rows
     assert outcome(remote) == rows
     # The runs differ (the keys reach the simulation) and the workers both took part.
@@ -78,7 +84,9 @@ def test_results_identical_serial_two_local_workers_and_a_dask_cluster(tmp_path,
     import pyarrow.parquet as pq
 
     table = pq.read_table(serial / "results.parquet").to_pylist()
-    assert [r["controller.regularization"] for r in table] == [0.01, 0.01, 0.05, 0.05]
+    assert [r["controller.stiffness"] for r in table] == [200.0, 200.0, 1e6, 1e6]
+    assert [r["controller.regularization"] for r in table] == [0.02] * 4
+    assert json.loads(table[1]["scene.initial"]) == [0.7, -0.6, 0.6, 0.9, 1.3, 1.2, -1.8]
     for from_csv, from_parquet in zip(rows, table, strict=True):
         for column in ("seed", "jerk", "reach.final_error", "violation.torque", "status.OK"):
             value = float(from_parquet[column])
@@ -156,3 +164,41 @@ def test_tune_on_the_cluster_writes_the_best_spec_and_the_study(tmp_path, make_c
     assert next(t for t in tuned.tasks if t.name == "reach").gain == float(best["reach.gain"])
     assert f"trial {best['trial']}" in text
     assert json.loads((out / "plan.json").read_text())["options"]["tune"] == "reach.final_error"
+
+
+def test_scene_disturbances_seeds_and_pushes(tmp_path):
+    """table3: a disturbance's force swept, two seeds per point, one random push per run."""
+    out = tmp_path / "mc"
+    spec = TABLE2.with_name("table3_cup_holding.yaml")
+    argv = ["sweep", str(spec), "--set", "scene.disturbances.0.force=[0, 0, 0],[15, 15, 0]", "--seeds", "2",
+            "--pushes", "random:1", "--duration", "0.6", "--workers", "0", "--no-progress",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    rows = outcome(out)
+    assert [r["scene.disturbances.0.force"] for r in rows] == ["[0.0, 0.0, 0.0]"] * 2 + ["[15.0, 15.0, 0.0]"] * 2
+    pushes = [json.loads(r["pushes"]) for r in rows]
+    assert all(len(p) == 1 and 5 <= math.dist(p[0][:3], (0, 0, 0)) <= 20 for p in pushes)
+    assert len({r["seed"] for r in rows}) == 4 and len({json.dumps(p) for p in pushes}) == 4
+    # Each push (and the swept force) reaches the arm: four different outcomes.
+    assert len({r["compliance.final_error"] for r in rows}) == 4
+    assert main([*argv[:-1], str(tmp_path / "bad"), "--set", "scene.disturbances.0.force=[1, 2]"]) == 2
+
+
+def test_local_cluster_listens_on_loopback_only():
+    """The scheduler, its HTTP endpoint (health and metrics; the dashboard is off), the nannies
+    and the workers: every listening socket of this process and its children is on 127.0.0.1."""
+    import psutil
+
+    from taskdsl.sweep.execute import dask_client
+
+    with dask_client(1, None) as client:
+        info = client.scheduler_info()
+        assert client.scheduler.address.startswith("tcp://127.0.0.1:")
+        assert all(address.startswith("tcp://127.0.0.1:") for address in info["workers"])
+        me = psutil.Process()
+        pids = {me.pid, *(child.pid for child in me.children(recursive=True))}
+        listening = [
+            c.laddr for c in psutil.net_connections(kind="inet") if c.status == psutil.CONN_LISTEN and c.pid in pids
+        ]
+        assert len(listening) >= 3  # scheduler, its HTTP endpoint, nanny, worker
+        assert {address.ip for address in listening} == {"127.0.0.1"}, listening
