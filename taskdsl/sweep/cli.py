@@ -91,6 +91,12 @@ def run_sweep_command(args: argparse.Namespace) -> int:
 
     _check_common(args)
     prepared = prepare(args.spec)
+    if args.metric is not None:
+        from taskdsl.sweep.metrics import metric_columns
+
+        columns = metric_columns([t.name for t in prepared.spec.tasks])
+        if args.metric not in columns:
+            raise SpecError(f"unknown metric '{args.metric}'; available: {', '.join(columns)}", Location("--metric"))
     plan = build_plan(
         prepared.catalog,
         args.set,

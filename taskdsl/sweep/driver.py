@@ -206,13 +206,16 @@ def write_outputs(folder: Path, rows, plan: Plan, prepared: Prepared, metric: st
     written = results.write_tables(folder, rows, plan.keys)
     if rows:
         with contextlib.suppress(ValueError):  # a figure is a convenience; the tables are the result
-            written.append(
-                summary_figure(
-                    folder / results.FIGURE,
+            figure = folder / results.FIGURE
+            results.atomic_write(
+                figure,
+                lambda path: summary_figure(
+                    path,
                     sorted(rows, key=lambda r: r["run"]),
                     plan.keys,
                     [t.name for t in prepared.spec.tasks],
                     metric,
-                )
+                ),
             )
+            written.append(figure)
     return written

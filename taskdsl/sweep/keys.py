@@ -181,8 +181,9 @@ def parameter_block(key: Key, value: Value) -> np.ndarray:
 
 
 def code_values(values: dict[str, Value], keys: dict[str, Key]) -> tuple[tuple[str, Value], ...]:
-    """The values of the code keys among ``values``, in a fixed order (a variant's identity)."""
-    return tuple(sorted((k, v) for k, v in values.items() if keys[k].kind == CODE))
+    """The values of the code keys among ``values`` that differ from the spec's, in a fixed
+    order: a variant's identity (the spec's own values share its controller)."""
+    return tuple(sorted((k, v) for k, v in values.items() if keys[k].kind == CODE and v != keys[k].default))
 
 
 def code_variant(spec: Spec, code: tuple[tuple[str, Value], ...], index: int) -> Spec:

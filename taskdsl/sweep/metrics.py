@@ -78,5 +78,9 @@ def run_metrics(log: SimLog, manifest: dict[str, Any]) -> dict[str, float]:
 
 
 def step_time_us(controller, log: SimLog) -> float:
-    """Median compiled step time over the logged states, microseconds (a timing)."""
-    return float(median_step_time(controller, log)) if len(log) else math.nan
+    """Median compiled step time over the logged states, microseconds (a timing).
+
+    One replay of the log, not compare's smallest of three: a sweep has many runs to
+    compare across, and the replays would take a quarter of a 2 s Table II run.
+    """
+    return float(median_step_time(controller, log, repeats=1)) if len(log) else math.nan

@@ -43,6 +43,11 @@ def summary_figure(
                 if cell:
                     grid[j, i] = float(np.nanmean(cell)) if np.isfinite(cell).any() else np.nan
         image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+        for j, y in enumerate(ys):
+            for i, x in enumerate(xs):
+                bad = sum(1 for r in rows if float(r[kx]) == x and float(r[ky]) == y and r.get("status") != "ok")
+                if bad:  # a failed run's value comes from its partial log: say so on the cell
+                    ax.text(i, j, f"{bad} failed", ha="center", va="center", color="tab:red", fontsize=8)
         ax.set_xticks(range(len(xs)), [f"{x:.3g}" for x in xs])
         ax.set_yticks(range(len(ys)), [f"{y:.3g}" for y in ys])
         ax.set_xlabel(kx)
@@ -68,5 +73,5 @@ def summary_figure(
         axes[-1].set_xlabel(xkey or "run")
         fig.suptitle(f"{len(rows)} runs", fontsize=10)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=90, format="png")
     return path

@@ -29,7 +29,8 @@ FIGURE = "summary.png"
 LEAD_COLUMNS = ("run", "seed", "variant", "status", "error")
 
 
-def _atomic_write(path: Path, write) -> None:
+def atomic_write(path: Path, write) -> None:
+    """``write(tmp)`` to a temporary name beside ``path``, then renamed over it: never a half-written file."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         write(tmp)
@@ -40,7 +41,7 @@ def _atomic_write(path: Path, write) -> None:
 
 def write_plan(out: Path, plan: Plan) -> None:
     data = {"digest": plan.digest, **plan.to_dict()}
-    _atomic_write(out / PLAN, lambda p: p.write_text(json.dumps(data, indent=1) + "\n"))
+    atomic_write(out / PLAN, lambda p: p.write_text(json.dumps(data, indent=1) + "\n"))
 
 
 def check_resume(out: Path, plan: Plan, resume: bool) -> list[dict[str, Any]]:
@@ -132,8 +133,8 @@ def write_tables(out: Path, rows: list[dict[str, Any]], keys: list[str], stem: s
                 writer.writerow([cell(row.get(c)) for c in columns])
 
     csv_path, parquet_path = out / f"{stem}.csv", out / f"{stem}.parquet"
-    _atomic_write(csv_path, write_csv)
-    _atomic_write(parquet_path, lambda p: _write_parquet(p, rows, columns))
+    atomic_write(csv_path, write_csv)
+    atomic_write(parquet_path, lambda p: _write_parquet(p, rows, columns))
     return [csv_path, parquet_path]
 
 

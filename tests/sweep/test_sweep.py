@@ -56,6 +56,8 @@ def test_bad_keys_and_values_are_located_errors_and_write_nothing(tmp_path, caps
         assert not out.exists()
     assert main(["sweep", str(TABLE2), "--random", "reach.gain=1:3", "--workers", "0", "--out", str(out)]) == 2
     assert "--samples" in capsys.readouterr().err
+    assert main(["sweep", str(TABLE2), "--metric", "jerkiness", "--workers", "0", "--out", str(out)]) == 2
+    assert "--metric: unknown metric 'jerkiness'; available:" in capsys.readouterr().err
     assert main(["sweep", str(TABLE2), "--scheduler", "localhost", "--out", str(out)]) == 2
     assert "--scheduler: 'localhost': expected a scheduler address" in capsys.readouterr().err
     assert not out.exists()
@@ -171,7 +173,7 @@ def test_scene_disturbances_seeds_and_pushes(tmp_path):
     out = tmp_path / "mc"
     spec = TABLE2.with_name("table3_cup_holding.yaml")
     argv = ["sweep", str(spec), "--set", "scene.disturbances.0.force=[0, 0, 0],[15, 15, 0]", "--seeds", "2",
-            "--pushes", "random:1", "--duration", "0.6", "--workers", "0", "--no-progress",
+            "--pushes", "random:1", "--duration", "0.6", "--workers", "0", "--no-progress", "--keep-logs",
             "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     rows = outcome(out)
@@ -181,6 +183,7 @@ def test_scene_disturbances_seeds_and_pushes(tmp_path):
     assert len({r["seed"] for r in rows}) == 4 and len({json.dumps(p) for p in pushes}) == 4
     # Each push (and the swept force) reaches the arm: four different outcomes.
     assert len({r["compliance.final_error"] for r in rows}) == 4
+    assert sorted(p.parent.name for p in (out / "logs").glob("run-*/log.npz")) == [f"run-{i}" for i in range(4)]
     assert main([*argv[:-1], str(tmp_path / "bad"), "--set", "scene.disturbances.0.force=[1, 2]"]) == 2
 
 
@@ -202,3 +205,21 @@ def test_local_cluster_listens_on_loopback_only():
         ]
         assert len(listening) >= 3  # scheduler, its HTTP endpoint, nanny, worker
         assert {address.ip for address in listening} == {"127.0.0.1"}, listening
+
+
+def test_only_code_keys_compile_one_controller_per_variant(tmp_path):
+    """Runtime and scene keys share the spec's controller; each strategy is one more build."""
+    out = tmp_path / "variants"
+    done = cli(
+        "sweep", str(TABLE2), "--set", "controller.strategy=cascade,hqp", "--set", "reach.gain=1,3",
+        "--set", "posture.priority=4", "--duration", "0.3", "--workers", "0", "--out", str(out),
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    built = [line for line in done.stderr.splitlines() if line.startswith(("taskdsl: done: ", "taskdsl: up to date: "))]
+    assert len(built) == 2, built  # cascade is the spec's own strategy: its controller; hqp: one more
+    rows = outcome(out)
+    assert [(r["controller.strategy"], r["reach.gain"], r["variant"]) for r in rows] == [
+        ("cascade", "1.0", "0"), ("cascade", "3.0", "0"), ("hqp", "1.0", "1"), ("hqp", "3.0", "1"),
+    ]  # fmt: skip
+    assert {r["status"] for r in rows} == {"ok"}
+    assert rows[0]["reach.final_error"] != rows[2]["reach.final_error"]  # the strategy reaches the run
