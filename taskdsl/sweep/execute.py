@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import contextlib
 import re
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
@@ -84,6 +86,22 @@ def check_scheduler(address: str | None) -> None:
 
 
 @contextlib.contextmanager
+def _children_ignore_ctrl_c() -> Iterator[None]:
+    """Worker processes started inside inherit an ignored SIGINT (it survives exec): Ctrl-C in
+    the terminal reaches the whole process group, and the driver alone should handle it (it
+    keeps the finished rows and shuts the cluster down) instead of every worker printing a
+    traceback. Only the main thread can change signal handlers."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
 def dask_client(workers: int, scheduler: str | None) -> Iterator[Any]:
     """A Dask client: of the cluster at ``scheduler``, or of a new loopback LocalCluster."""
     try:
@@ -94,8 +112,8 @@ def dask_client(workers: int, scheduler: str | None) -> Iterator[Any]:
         if scheduler is not None:
             client = stack.enter_context(Client(scheduler, timeout="20s"))
         else:
-            cluster = stack.enter_context(
-                LocalCluster(
+            with _children_ignore_ctrl_c():
+                cluster = LocalCluster(
                     n_workers=workers,
                     threads_per_worker=1,
                     processes=True,
@@ -103,7 +121,7 @@ def dask_client(workers: int, scheduler: str | None) -> Iterator[Any]:
                     dashboard_address=None,
                     silence_logs=40,  # errors only: the progress bar is the sweep's output
                 )
-            )
+            stack.enter_context(cluster)
             client = stack.enter_context(Client(cluster))
         yield client
 

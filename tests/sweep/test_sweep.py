@@ -118,26 +118,30 @@ def test_a_worker_killed_mid_sweep_loses_no_run(tmp_path, make_cluster):
 
 
 def test_ctrl_c_keeps_finished_rows_and_resume_completes_them(tmp_path):
+    """Ctrl-C as a terminal sends it: SIGINT to the whole process group (driver and local workers)."""
     reference, out = tmp_path / "reference", tmp_path / "interrupted"
-    argv = ["sweep", str(TABLE2), "--set", "reach.gain=0.5:3:6", "--duration", "0.6", "--workers", "0"]
-    assert main([*argv, "--no-progress", "--out", str(reference)]) == 0
-    sweep = subprocess.Popen([str(TASKDSL), *argv, "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    argv = ["sweep", str(TABLE2), "--set", "reach.gain=0.5:3:8", "--duration", "0.6"]
+    assert main([*argv, "--workers", "0", "--no-progress", "--out", str(reference)]) == 0
+    sweep = subprocess.Popen(
+        [str(TASKDSL), *argv, "--workers", "2", "--out", str(out)], stderr=subprocess.PIPE, text=True,
+        start_new_session=True,
+    )  # fmt: skip
     journal = out / "runs.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (journal.exists() and journal.read_text().count("\n") >= 2):
         time.sleep(0.02)
-    sweep.send_signal(signal.SIGINT)
+    os.killpg(sweep.pid, signal.SIGINT)
     _, stderr = sweep.communicate(timeout=120)
     assert sweep.returncode == 130, stderr
-    assert "--resume" in stderr and "Traceback" not in stderr
+    assert "--resume" in stderr and "Traceback" not in stderr, stderr
     kept = outcome(out)
-    assert 2 <= len(kept) < 6
-    assert kept == outcome(reference)[: len(kept)] or all(r in outcome(reference) for r in kept)
-    # Without --resume the earlier sweep is not overwritten; with it, the rest runs.
-    again = cli(*argv, "--out", str(out))
+    assert 2 <= len(kept) < 8
+    assert all(row in outcome(reference) for row in kept)
+    # Without --resume the earlier sweep is not overwritten; with it, the rest runs (here serially).
+    again = cli(*argv, "--workers", "0", "--out", str(out))
     assert again.returncode == 2 and "give --resume" in again.stderr
     assert outcome(out) == kept
-    resumed = cli(*argv, "--resume", "--out", str(out))
+    resumed = cli(*argv, "--workers", "0", "--resume", "--out", str(out))
     assert resumed.returncode == 0, resumed.stderr
     assert outcome(out) == outcome(reference)
     other = cli(*argv[:3], "reach.gain=1,2", *argv[4:], "--resume", "--out", str(out))
