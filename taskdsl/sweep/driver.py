@@ -167,36 +167,43 @@ def sweep(
     done = results.check_resume(target, plan, resume) if target.exists() else []
     if resume and not target.exists():
         raise SpecError(f"{target} holds no sweep to resume", Location("--resume"))
-    folder = claim_folder(target, OUTPUT_KIND)
-    compile_variants(prepared, progress)
-    results.write_plan(folder, plan)
-    finished = {int(r["run"]) for r in done}
-    pending = [r for r in plan.runs if r.index not in finished]
-    rows = list(done)
-    log_dir = str(folder / "logs") if keep_logs else None
-    bar = execute.RunProgress(len(plan.runs), len(done), enabled=progress)
-    journal = results.Journal(folder)
+    with contextlib.ExitStack() as stack:
+        # The cluster first: one that cannot start or be reached leaves the folder untouched.
+        serial = workers == 0 and scheduler is None
+        client = None if serial else stack.enter_context(execute.dask_client(workers, scheduler))
+        folder = claim_folder(target, OUTPUT_KIND)
+        compile_variants(prepared, progress)
+        results.write_plan(folder, plan)
+        finished = {int(r["run"]) for r in done}
+        pending = [r for r in plan.runs if r.index not in finished]
+        rows = list(done)
+        log_dir = str(folder / "logs") if keep_logs else None
+        bar = execute.RunProgress(len(plan.runs), len(done), enabled=progress)
+        journal = results.Journal(folder)
 
-    def on_row(row: dict[str, Any]) -> None:
-        journal.append(row)
-        rows.append(row)
-        bar.update(row.get("status") == OK)
+        def on_row(row: dict[str, Any]) -> None:
+            journal.append(row)
+            rows.append(row)
+            bar.update(row.get("status") == OK)
 
-    try:
-        if pending:
-            run_tasks(prepared, plan, pending, workers=workers, scheduler=scheduler, log_dir=log_dir, on_row=on_row)
-    except KeyboardInterrupt:
+        try:
+            if pending:
+                run_tasks(
+                    prepared, plan, pending, workers=workers, scheduler=scheduler, log_dir=log_dir, on_row=on_row,
+                    client=client,
+                )  # fmt: skip
+        except KeyboardInterrupt:
+            bar.close()
+            journal.close()
+            # The journal is the record: a Ctrl-C between its write and rows.append must not drop a row.
+            rows = results.read_journal(folder)
+            write_outputs(folder, rows, plan, prepared, metric)
+            raise Interrupted(
+                f"sweep interrupted: {len(rows)} of {len(plan.runs)} runs finished and written to {folder}; "
+                "run the same command with --resume to continue"
+            ) from None
         bar.close()
         journal.close()
-        # The journal is the record: a Ctrl-C between its write and rows.append must not drop a row.
-        rows = results.read_journal(folder)
-        write_outputs(folder, rows, plan, prepared, metric)
-        raise Interrupted(
-            f"sweep interrupted: {len(rows)} of {len(plan.runs)} runs finished and written to {folder}; "
-            "run the same command with --resume to continue"
-        ) from None
-    bar.close()
-    journal.close()
     return SweepOutcome(folder, rows, write_outputs(folder, rows, plan, prepared, metric))
 
 

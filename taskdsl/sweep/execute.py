@@ -20,7 +20,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from taskdsl.errors import Location, SpecError, ToolchainError
+from taskdsl.errors import Location, SpecError, TaskdslError, ToolchainError
 from taskdsl.sweep.worker import ERROR, base_row, empty_metrics, execute_run
 
 _ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx)://[^\s/]+$")
@@ -110,7 +110,10 @@ def dask_client(workers: int, scheduler: str | None) -> Iterator[Any]:
         raise ToolchainError("taskdsl sweep needs Dask distributed: pip install 'taskdsl[sweep]'") from None
     with contextlib.ExitStack() as stack:
         if scheduler is not None:
-            client = stack.enter_context(Client(scheduler, timeout="20s"))
+            try:
+                client = stack.enter_context(Client(scheduler, timeout="20s"))
+            except OSError as exc:  # TimeoutError included: nothing listens there, or not Dask
+                raise TaskdslError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
         else:
             with _children_ignore_ctrl_c():
                 cluster = LocalCluster(

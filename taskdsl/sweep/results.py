@@ -51,9 +51,8 @@ def check_resume(out: Path, plan: Plan, resume: bool) -> list[dict[str, Any]]:
         SpecError: ``--resume`` without an earlier sweep, or of another plan; an earlier sweep
             in ``out`` without ``--resume`` (its results are not overwritten).
     """
-    journal = out / JOURNAL
     if not resume:
-        if journal.exists() or (out / PLAN).exists():
+        if read_journal(out):  # a plan without a finished run holds nothing to keep
             raise SpecError(
                 f"{out} holds an earlier sweep; give --resume to continue it, or another --out folder",
                 Location("--out"),

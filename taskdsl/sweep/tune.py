@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from taskdsl.errors import Location, SpecError, ToolchainError
-from taskdsl.outdir import claim_folder
+from taskdsl.outdir import check_target, claim_folder
 from taskdsl.spec import Spec
 from taskdsl.spec.dump import dump_spec
 from taskdsl.sweep import execute, results
@@ -136,9 +136,6 @@ def tune(
     conditions = [parse_constraint(c, columns) for c in constraints]
     if trials < 1:
         raise SpecError(f"--trials takes N >= 1; got {trials}", Location("--trials"))
-    folder = claim_folder(out, OUTPUT_KIND)
-    prepared.variants = [prepared.spec]
-    compile_variants(prepared, progress)
     keys = [k.name for k, _, _ in tuned]
     plan = Plan(prepared.spec.name, keys, [], [()], duration, None, {"tune": objective, "seed": seed})
 
@@ -149,13 +146,17 @@ def tune(
     study = optuna.create_study(direction="maximize" if maximize else "minimize", sampler=sampler)
     batch = max(1, workers) if scheduler is None else 2
     rows: list[dict[str, Any]] = []
-    bar = execute.RunProgress(trials, enabled=progress, label="tune")
+    check_target(out, OUTPUT_KIND)
     with contextlib.ExitStack() as stack:
         client = (
             None
             if (workers == 0 and scheduler is None)
             else stack.enter_context(execute.dask_client(workers, scheduler))
         )
+        folder = claim_folder(out, OUTPUT_KIND)  # after the cluster: one that cannot start writes nothing
+        prepared.variants = [prepared.spec]
+        compile_variants(prepared, progress)
+        bar = execute.RunProgress(trials, enabled=progress, label="tune")
         if client is not None and scheduler is not None:
             batch = max(1, len(client.scheduler_info().get("workers", {})))
         while len(rows) < trials:
