@@ -1,12 +1,14 @@
-"""Throughput of ``taskdsl sweep`` on a local Dask cluster: runs per minute for 1 and 2 workers.
+"""Throughput of ``taskdsl sweep`` on a local Dask cluster: runs per minute for 1 and 2 workers (and serially).
 
 20 runs of 2 s Table II simulations (``specs/table2_point_to_point.yaml``, reach.gain over 20
 values: one compiled controller), on a loopback LocalCluster of W single-threaded worker
 processes. Each cluster is warmed up first (one run per worker: imports, the controller
 written into the worker's temporary folder), then the 20 runs are timed from submission to
 the last result. Overhead per run: (elapsed x W - sum of the runs' own time inside the worker)
-/ runs, i.e. what scheduling, transfer and the driver cost each run, compared with the run
-itself and with the 2 s simulated. Writes benchmarks/results/sweep_throughput.json.
+/ runs, i.e. what scheduling, transfer and the driver cost each run (and, on a busy
+machine, the time the OS gave other processes), compared with the run itself and with the
+2 s simulated; and the difference between 1 Dask worker and a plain loop in this process
+over the same runs. Writes benchmarks/results/sweep_throughput.json.
 
     python benchmarks/sweep_throughput.py   (needs pip install -e '.[sweep]')
 """
@@ -41,6 +43,11 @@ def measure(prepared, workers: int) -> dict:
     warm = build_plan(prepared.catalog, [f"reach.gain=1:2:{workers}"], [], samples=None, seeds=1, pushes=None,
                       duration=0.2, base_seed=1, push_body=None)  # fmt: skip
     rows: list[dict] = []
+    if workers == 0:  # serially in this process: the reference without Dask
+        run_tasks(prepared, warm, warm.runs[:1], workers=0, scheduler=None, log_dir=None, on_row=lambda r: None)
+        start = time.perf_counter()
+        run_tasks(prepared, plan, plan.runs, workers=0, scheduler=None, log_dir=None, on_row=rows.append)
+        return summary(workers, rows, time.perf_counter() - start)
     with execute.dask_client(workers, None) as client:
         run_tasks(prepared, warm, warm.runs, workers=workers, scheduler=None, log_dir=None, on_row=lambda r: None,
                   client=client)  # fmt: skip
@@ -48,8 +55,12 @@ def measure(prepared, workers: int) -> dict:
         run_tasks(prepared, plan, plan.runs, workers=workers, scheduler=None, log_dir=None, on_row=rows.append,
                   client=client)  # fmt: skip
         elapsed = time.perf_counter() - start
+    return summary(workers, rows, elapsed)
+
+
+def summary(workers: int, rows: list[dict], elapsed: float) -> dict:
     run_times = [r["run_time"] for r in rows]
-    overhead = (elapsed * workers - sum(run_times)) / len(rows)
+    overhead = (elapsed * max(workers, 1) - sum(run_times)) / len(rows)
     return {
         "workers": workers,
         "runs": len(rows),
@@ -71,7 +82,8 @@ def main() -> None:
     check_variants(prepared, plan)
     compile_variants(prepared, progress=False)
     load = Path("/proc/loadavg").read_text().split()[:3]
-    results = [measure(prepared, 1), measure(prepared, 2)]
+    results = [measure(prepared, 0), measure(prepared, 1), measure(prepared, 2)]
+    serial, one, two = results
     report = {
         "machine": machine(),
         "load_average_before": load,
@@ -80,18 +92,23 @@ def main() -> None:
         "runs": RUNS,
         "duration_s": DURATION,
         "results": results,
-        "speedup_2_over_1": results[1]["runs_per_minute"] / results[0]["runs_per_minute"],
+        "speedup_2_over_1": two["runs_per_minute"] / one["runs_per_minute"],
+        # What Dask adds per run: one worker against the same runs in a plain loop.
+        "dask_overhead_per_run_s": (one["elapsed_s"] - serial["elapsed_s"]) / RUNS,
     }
     out = ROOT / "benchmarks" / "results" / "sweep_throughput.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     for r in results:
         print(
-            f"{r['workers']} worker(s): {r['runs_per_minute']:.0f} runs/min, "
+            f"{r['workers'] or 'serial, no'} worker(s): {r['runs_per_minute']:.0f} runs/min, "
             f"median run {r['median_run_s'] * 1e3:.0f} ms, "
             f"overhead {r['overhead_per_run_s'] * 1e3:.1f} ms/run ({100 * r['overhead_share_of_run']:.1f} % of a run, "
             f"{100 * r['overhead_share_of_simulated_2s']:.2f} % of 2 s simulated)"
         )
-    print(f"speed-up 2/1: {report['speedup_2_over_1']:.2f}x; load {load}; {report['machine']}; wrote {out}")
+    print(
+        f"speed-up 2/1: {report['speedup_2_over_1']:.2f}x; Dask adds {report['dask_overhead_per_run_s'] * 1e3:.1f} ms "
+        f"per run over a plain loop; load {load}; {report['machine']}; wrote {out}"
+    )
 
 
 if __name__ == "__main__":

@@ -14,10 +14,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("distributed")
-pytest.importorskip("optuna")
-pytest.importorskip("pyarrow")
-
 ROOT = Path(__file__).resolve().parents[2]
 TABLE2 = ROOT / "specs" / "table2_point_to_point.yaml"
 DASK = Path(sys.executable).with_name("dask")

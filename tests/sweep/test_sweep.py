@@ -10,10 +10,17 @@ import signal
 import subprocess
 import time
 
-from taskdsl.cli import main
-from taskdsl.sweep.worker import TIMING_COLUMNS
+import pytest
 
-from .conftest import TABLE2, TASKDSL
+# The sweep extra (pip install -e '.[sweep]'): without it these tests are skipped, not failed.
+pytest.importorskip("distributed")
+pytest.importorskip("optuna")
+pytest.importorskip("pyarrow")
+
+from taskdsl.cli import main  # noqa: E402
+from taskdsl.sweep.worker import TIMING_COLUMNS  # noqa: E402
+
+from .conftest import TABLE2, TASKDSL  # noqa: E402
 
 # 2 x 2 grid of the arm's stiffness (1e6 Nm/rad goes unstable: a failed run) and the start pose.
 GRID = [
