@@ -43,7 +43,13 @@ _SIM_PARAMETERS = (
     "limits.torque",
 )
 #: Parameters that must not be negative (a negative one is refused, not simulated).
-_NON_NEGATIVE = ("controller.stiffness", "controller.regularization", "limits.velocity", "limits.acceleration")
+_NON_NEGATIVE = (
+    "controller.stiffness",
+    "controller.regularization",
+    "limits.velocity",
+    "limits.acceleration",
+    "limits.torque",
+)
 _DISTURBANCE_FIELDS = {"force": 3, "torque": 3, "start": 1, "end": 1}
 
 #: A key's value as stored in a plan: a number, a tuple of numbers, or a strategy name.
@@ -70,10 +76,6 @@ class Key:
     def size(self) -> int:
         return self.shape[0] * self.shape[1]
 
-    @property
-    def scalar_only(self) -> bool:
-        return self.kind == CODE
-
 
 class KeyCatalog:
     """Every key of one spec, from its lowered hierarchy (no compile needed).
@@ -97,7 +99,8 @@ class KeyCatalog:
                 self._initial.add(p.name)
         for task in spec.tasks:
             low, high = f"{task.name}.min", f"{task.name}.max"
-            if low in self.keys and high in self.keys and self.keys[low].default == self.keys[high].default:
+            equality = low in self.keys and high in self.keys and self.keys[low].default == self.keys[high].default
+            if equality and low not in self._initial:
                 self.keys[f"{task.name}.target"] = Key(
                     f"{task.name}.target", TARGET, self.keys[low].shape, self.keys[low].default
                 )
@@ -113,7 +116,7 @@ class KeyCatalog:
                     self.keys[name] = Key(name, SCENE, (size, 1), _plain(getattr(disturbance, field_name)))
 
     def available(self) -> str:
-        return ", ".join(self.keys)
+        return ", ".join(name for name in self.keys if name not in self._initial)
 
     def resolve(self, name: str, where: Location) -> Key:
         """The key named ``name`` (``scene.disturbances[0].force`` is read as ``...0.force``)."""
@@ -147,8 +150,7 @@ class KeyCatalog:
         sizes = {key.size} if key.kind == SCENE else {1, key.size, key.shape[0]}
         if len(numbers) not in sizes:
             raise SpecError(f"{key.name}: got {len(numbers)} values; allowed: {self._allowed(key)}", where)
-        negative_gain = key.name.endswith(".gain") and any(v < 0 for v in numbers)
-        if (key.name in _NON_NEGATIVE or key.name == "limits.torque" or negative_gain) and min(numbers) < 0:
+        if (key.name in _NON_NEGATIVE or key.name.endswith(".gain")) and min(numbers) < 0:
             raise SpecError(f"{key.name}: got {raw!r}; allowed: values >= 0", where)
         if key.name.endswith((".start", ".end")) and numbers[0] < 0:
             raise SpecError(f"{key.name}: got {raw!r}; allowed: a time >= 0 s", where)

@@ -19,8 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from taskdsl.errors import SimulationError
 from taskdsl.runtime import Controller
 from taskdsl.spec import Spec
@@ -160,7 +158,3 @@ def execute_run(
     row["run_time"] = time.perf_counter() - began
     row["worker"] = f"{os.uname().nodename}:{os.getpid()}"
     return row
-
-
-def numeric(value: Any) -> bool:
-    return isinstance(value, (float, int, np.floating, np.integer)) and not isinstance(value, bool)

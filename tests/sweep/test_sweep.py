@@ -48,6 +48,7 @@ def test_bad_keys_and_values_are_located_errors_and_write_nothing(tmp_path, caps
         "scene.initial=[0,0]": "scene.initial: got 2 values; allowed: 7 numbers",
         "reach.gain=abc": "reach.gain: got 'abc'; allowed:",
         "keep_orientation.min=0": "filled from the initial configuration",
+        "keep_orientation.target=0": "unknown sweep key 'keep_orientation.target'",
         "controller.strategy=magic": "unknown strategy 'magic'",
         "reach.gain": "expected KEY=VALUES",
         "reach.gain=1,1": "a value is given twice",
@@ -188,6 +189,7 @@ def test_scene_disturbances_seeds_and_pushes(tmp_path):
             "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     rows = outcome(out)
+    assert {r["status"] for r in rows} == {"ok"}, [r["error"] for r in rows]
     assert [r["scene.disturbances.0.force"] for r in rows] == ["[0.0, 0.0, 0.0]"] * 2 + ["[15.0, 15.0, 0.0]"] * 2
     pushes = [json.loads(r["pushes"]) for r in rows]
     assert all(len(p) == 1 and 5 <= math.dist(p[0][:3], (0, 0, 0)) <= 20 for p in pushes)
