@@ -31,9 +31,9 @@ GRID = [
 ]  # fmt: skip
 
 
-def outcome(folder) -> list[dict[str, str]]:
-    """results.csv without the timing columns."""
-    with open(folder / "results.csv", newline="") as f:
+def outcome(folder, name: str = "results.csv") -> list[dict[str, str]]:
+    """A table (default results.csv) without the timing columns."""
+    with open(folder / name, newline="") as f:
         return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS} for row in csv.DictReader(f)]
 
 
@@ -105,24 +105,36 @@ def test_results_identical_serial_two_local_workers_and_a_dask_cluster(tmp_path,
 
 
 def test_a_worker_killed_mid_sweep_loses_no_run(tmp_path, make_cluster):
+    from distributed import Client
+
     cluster = make_cluster(2)
     out = tmp_path / "killed"
     argv = [str(TASKDSL), "sweep", str(TABLE2), "--set", "reach.gain=0.5:3:8", "--duration", "1.5",
             "--scheduler", cluster.address, "--out", str(out)]  # fmt: skip
     sweep = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     journal = out / "runs.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (journal.exists() and journal.read_text().count("\n") >= 1):
-        time.sleep(0.05)
-    assert journal.exists(), sweep.communicate(timeout=60)
-    victim = cluster.workers[0]
-    os.killpg(victim.pid, signal.SIGKILL)
-    victim.wait(timeout=20)
+    with Client(cluster.address, timeout="30s") as observer:
+        victim_address = next(a for a, w in observer.scheduler_info()["workers"].items() if w["name"] == "w0")
+        deadline = time.monotonic() + 120
+        in_flight: list[int] = []
+        while time.monotonic() < deadline and not in_flight:
+            # A run on the victim right now, after at least one finished: the kill lands mid-sweep.
+            if journal.exists() and journal.read_text().count("\n") >= 1:
+                keys = observer.processing().get(victim_address, [])
+                in_flight = [int(str(k).split("-")[2]) for k in keys if str(k).startswith("taskdsl-run-")]
+            time.sleep(0.01)
+        assert in_flight, sweep.communicate(timeout=60)
+        os.killpg(cluster.workers[0].pid, signal.SIGKILL)
+        cluster.workers[0].wait(timeout=20)
     stdout, stderr = sweep.communicate(timeout=240)
     assert sweep.returncode == 0, stderr
     rows = outcome(out)
     assert [int(r["run"]) for r in rows] == list(range(8))
     assert {r["status"] for r in rows} == {"ok"}, [r["error"] for r in rows]
+    with open(out / "results.csv", newline="") as f:
+        ran_on = {int(r["run"]): r["worker"] for r in csv.DictReader(f)}
+    survivor = f":{cluster.workers[1].pid}"
+    assert all(ran_on[i].endswith(survivor) for i in in_flight)  # the lost runs were run again elsewhere
 
 
 def test_ctrl_c_keeps_finished_rows_and_resume_completes_them(tmp_path):
@@ -158,16 +170,16 @@ def test_ctrl_c_keeps_finished_rows_and_resume_completes_them(tmp_path):
 
 def test_tune_on_the_cluster_writes_the_best_spec_and_the_study(tmp_path, make_cluster):
     cluster = make_cluster(2)
-    out = tmp_path / "tune"
-    done = cli(
+    study = [
         "tune", str(TABLE2), "--objective", "reach.final_error", "--minimize", "--param", "reach.gain=0.5:5",
-        "--trials", "4", "--constraint", "violations == 0", "--duration", "0.6", "--scheduler", cluster.address,
-        "--out", str(out),
-    )  # fmt: skip
+        "--trials", "4", "--constraint", "violations == 0", "--duration", "0.6",
+    ]  # fmt: skip
+    out, serial = tmp_path / "tune", tmp_path / "tune-serial"
+    done = cli(*study, "--scheduler", cluster.address, "--out", str(out))
     assert done.returncode == 0, done.stderr
-    with open(out / "study.csv", newline="") as f:
-        trials = list(csv.DictReader(f))
+    trials = outcome(out, "study.csv")
     assert [int(t["trial"]) for t in trials] == [0, 1, 2, 3]
+    assert len({t["reach.gain"] for t in trials}) == 4
     feasible = [t for t in trials if t["feasible"] == "True"]
     best = min(feasible, key=lambda t: float(t["objective"]))
     assert float(best["objective"]) == float(best["reach.final_error"])
@@ -178,6 +190,10 @@ def test_tune_on_the_cluster_writes_the_best_spec_and_the_study(tmp_path, make_c
     assert next(t for t in tuned.tasks if t.name == "reach").gain == float(best["reach.gain"])
     assert f"trial {best['trial']}" in text
     assert json.loads((out / "plan.json").read_text())["options"]["tune"] == "reach.final_error"
+    # The same study serially: the same trials (the sampler is told in trial order).
+    done = cli(*study, "--workers", "0", "--out", str(serial))
+    assert done.returncode == 0, done.stderr
+    assert outcome(serial, "study.csv") == trials
 
 
 def test_scene_disturbances_seeds_and_pushes(tmp_path):
