@@ -81,8 +81,8 @@ class Cluster:
                 os.killpg(process.pid, signal.SIGTERM)
         for process in self.processes:
             try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
+                process.wait(timeout=5)
+            except subprocess.TimeoutExpired:  # e.g. a worker retrying its lost scheduler
                 os.killpg(process.pid, signal.SIGKILL)
                 process.wait(timeout=10)
         self.log.close()
