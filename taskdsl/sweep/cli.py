@@ -23,7 +23,7 @@ def _execution_options(p: argparse.ArgumentParser) -> None:
     where.add_argument("--scheduler", metavar="ADDR", help="a running Dask scheduler, e.g. tcp://HOST:8786")
     p.add_argument("--duration", type=float, metavar="S", help="simulated seconds per run (default: the scene's)")
     p.add_argument("--seed", type=int, default=0, help="base seed of the plan (random samples, run seeds); default 0")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (new, empty or this command's own)")
+    p.add_argument("--out", metavar="DIR", help="output folder (new, empty or this command's own); required")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
 
 
@@ -36,7 +36,15 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("spec")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=V1,V2|START:STOP:N", help="a grid axis")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2|START:STOP:N",
+        help="a grid axis; KEY: a runtime parameter by its manifest name (reach.gain), scene.initial, "
+        "scene.disturbances.I.force, <task>.priority, controller.strategy (--list-keys lists them)",
+    )
+    p.add_argument("--list-keys", action="store_true", help="print the spec's sweep keys and their values, then exit")
     p.add_argument("--random", action="append", default=[], metavar="KEY=LO:HI", help="a uniformly sampled key")
     p.add_argument("--samples", type=int, metavar="N", help="number of random samples (with --random)")
     p.add_argument("--seeds", type=int, default=1, metavar="K", help="runs per point, each with its own seed")
@@ -76,7 +84,27 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _compact(key) -> str:
+    """A key's default for --list-keys: one number for a constant block, the diagonal of a diagonal matrix."""
+    import numpy as np
+
+    if not isinstance(key.default, tuple):
+        return str(key.default)
+    values = np.asarray(key.default)
+    rows, cols = key.shape
+    form = ""
+    if cols > 1:
+        matrix = values.reshape(rows, cols, order="F")
+        diagonal = rows == cols and np.array_equal(matrix, np.diag(np.diag(matrix)))
+        values, form = (np.diag(matrix), "diagonal") if diagonal else (values, "column-major")
+    if np.all(values == values[0]):
+        return f"{values[0]:g} ({form or 'all'})"
+    return "[" + ", ".join(f"{v:g}" for v in values) + "]" + (f" ({form})" if form else "")
+
+
 def _check_common(args: argparse.Namespace) -> None:
+    if args.out is None:
+        raise SpecError("--out DIR is required: the folder the results go to", Location("--out"))
     if args.workers is not None and args.workers < 0:
         raise SpecError(f"--workers takes W >= 0; got {args.workers}", Location("--workers"))
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -89,8 +117,14 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     from taskdsl.sweep.driver import prepare, sweep
     from taskdsl.sweep.plan import build_plan
 
-    _check_common(args)
     prepared = prepare(args.spec)
+    if args.list_keys:
+        for key in prepared.catalog.keys.values():
+            if key.name in prepared.catalog.initial:
+                continue
+            print(f"{key.name:40s} {key.kind:9s} {key.shape[0]}x{key.shape[1]:<4d} {_compact(key)}")
+        return 0
+    _check_common(args)
     if args.metric is not None:
         from taskdsl.sweep.metrics import metric_columns
 

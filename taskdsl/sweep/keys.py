@@ -90,17 +90,18 @@ class KeyCatalog:
         self.spec = spec
         self.n = n
         self.keys: dict[str, Key] = {}
-        self._initial: set[str] = set()
+        #: Parameters filled from the initial configuration at reset (not sweepable).
+        self.initial: set[str] = set()
         defaults = parameters.defaults()
         for p in parameters.parameters:
             block = defaults[p.offset : p.offset + p.size]
             self.keys[p.name] = Key(p.name, PARAMETER, tuple(p.shape), _plain(block))
             if p.initial:
-                self._initial.add(p.name)
+                self.initial.add(p.name)
         for task in spec.tasks:
             low, high = f"{task.name}.min", f"{task.name}.max"
             equality = low in self.keys and high in self.keys and self.keys[low].default == self.keys[high].default
-            if equality and low not in self._initial:
+            if equality and low not in self.initial:
                 self.keys[f"{task.name}.target"] = Key(
                     f"{task.name}.target", TARGET, self.keys[low].shape, self.keys[low].default
                 )
@@ -116,12 +117,12 @@ class KeyCatalog:
                     self.keys[name] = Key(name, SCENE, (size, 1), _plain(getattr(disturbance, field_name)))
 
     def available(self) -> str:
-        return ", ".join(name for name in self.keys if name not in self._initial)
+        return ", ".join(name for name in self.keys if name not in self.initial)
 
     def resolve(self, name: str, where: Location) -> Key:
         """The key named ``name`` (``scene.disturbances[0].force`` is read as ``...0.force``)."""
         name = name.strip().replace("[", ".").replace("]", "")
-        if name in self._initial:
+        if name in self.initial:
             raise SpecError(
                 f"'{name}' is filled from the initial configuration at every reset (target: initial), so a "
                 "sweep cannot set it; give the task a target in the spec, or sweep scene.initial",

@@ -64,6 +64,13 @@ def test_bad_keys_and_values_are_located_errors_and_write_nothing(tmp_path, caps
         assert not out.exists()
     assert main(["sweep", str(TABLE2), "--random", "reach.gain=1:3", "--workers", "0", "--out", str(out)]) == 2
     assert "--samples" in capsys.readouterr().err
+    assert main(["sweep", str(TABLE2), "--set", "reach.gain=1", "--workers", "0"]) == 2
+    assert "--out: --out DIR is required" in capsys.readouterr().err
+    assert main(["sweep", str(TABLE2), "--list-keys"]) == 0
+    listed = capsys.readouterr().out.splitlines()
+    assert any(line.split()[:3] == ["reach.gain", "parameter", "3x3"] for line in listed)
+    assert any(line.split()[:2] == ["controller.strategy", "code"] for line in listed)
+    assert not any(line.startswith("keep_orientation.min") for line in listed)
     assert main(["sweep", str(TABLE2), "--metric", "jerkiness", "--workers", "0", "--out", str(out)]) == 2
     assert "--metric: unknown metric 'jerkiness'; available:" in capsys.readouterr().err
     assert main(["sweep", str(TABLE2), "--scheduler", "localhost", "--out", str(out)]) == 2
