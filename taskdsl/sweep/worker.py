@@ -1,11 +1,11 @@
 """One run of a sweep, as a worker executes it (in a Dask worker process or serially).
 
-A worker receives the compiled controller once, as its folder's bytes (:class:`Shipped`,
-scattered to every worker), writes it into a private temporary folder on first use and
-loads a fresh :class:`~taskdsl.runtime.Controller` from it for every run: the C workspace
-warm-starts each QP level from the previous step's working set, so reusing one across runs
-would make a run depend on the runs before it on that worker. The robot model is loaded
-once per worker process.
+A worker receives the compiled controller once, as its folder's bytes (:class:`Shipped`),
+finds or writes it on its machine on first use and loads a fresh
+:class:`~taskdsl.runtime.Controller` from it for every run: the C workspace warm-starts
+each QP level from the previous step's working set, so reusing one across runs would make
+a run depend on the runs before it on that worker. The robot model is loaded once per
+worker process.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass
@@ -20,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from taskdsl.errors import SimulationError
+from taskdsl.resources import cache_dir
 from taskdsl.runtime import Controller
 from taskdsl.spec import Spec
 from taskdsl.sweep.keys import (
@@ -47,25 +49,51 @@ _folders: dict[str, Path] = {}
 
 @dataclass(frozen=True)
 class Shipped:
-    """A compiled controller folder as bytes: what a worker on another machine needs."""
+    """A compiled controller folder as bytes, and where it was compiled.
+
+    A worker that sees ``origin`` with the same manifest (the driver's machine, or a shared
+    file system) loads it from there; any other writes the files once into its own cache,
+    ``$TASKDSL_CACHE/sweep/shipped-<digest16>`` (written to a scratch name, then renamed:
+    workers of one machine share it and it never grows past one folder per controller).
+    The manifest holds the library's sha256, which :class:`Controller` checks on loading.
+    """
 
     digest: str
     files: dict[str, bytes]
+    origin: str = ""
 
     @classmethod
     def of(cls, folder: Path) -> Shipped:
         manifest = json.loads((folder / "manifest.json").read_text())
         files = {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
-        return cls(str(manifest["spec_digest"]), files)
+        return cls(str(manifest["spec_digest"]), files, str(folder))
+
+    def _holds_it(self, folder: Path) -> bool:
+        try:
+            return (folder / "manifest.json").read_bytes() == self.files["manifest.json"]
+        except OSError:
+            return False
 
     def folder(self) -> Path:
-        """The controller's folder in this process's temporary folder (written once)."""
-        if self.digest not in _folders:
-            root = Path(tempfile.mkdtemp(prefix=f"taskdsl-sweep-{self.digest[:12]}-"))
-            for name, data in self.files.items():
-                (root / name).write_bytes(data)
-            _folders[self.digest] = root
-        return _folders[self.digest]
+        """A folder holding this controller on this machine (found or written once per process)."""
+        if self.digest in _folders:
+            return _folders[self.digest]
+        found = Path(self.origin) if self.origin and self._holds_it(Path(self.origin)) else None
+        if found is None:
+            found = cache_dir() / "sweep" / f"shipped-{self.digest[:16]}"
+            if not self._holds_it(found):
+                found.parent.mkdir(parents=True, exist_ok=True)
+                scratch = Path(tempfile.mkdtemp(prefix=f".{found.name}-", dir=found.parent))
+                for name, data in self.files.items():
+                    (scratch / name).write_bytes(data)
+                try:
+                    os.rename(scratch, found)
+                except OSError:  # another worker of this machine was first (or a damaged copy is in the way)
+                    shutil.rmtree(scratch, ignore_errors=True)
+                    if not self._holds_it(found):
+                        raise
+        _folders[self.digest] = found
+        return found
 
 
 def _robot(spec: Spec):

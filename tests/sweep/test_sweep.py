@@ -259,3 +259,29 @@ def test_only_code_keys_compile_one_controller_per_variant(tmp_path):
     ]  # fmt: skip
     assert {r["status"] for r in rows} == {"ok"}
     assert rows[0]["reach.final_error"] != rows[2]["reach.final_error"]  # the strategy reaches the run
+
+
+def test_a_worker_without_the_compile_folder_writes_the_shipped_one_once(tmp_path, monkeypatch):
+    """What a worker on another machine does: the driver's folder is not there."""
+    import dataclasses
+
+    from taskdsl.runtime import Controller
+    from taskdsl.sweep import worker
+    from taskdsl.sweep.driver import compile_variants, prepare
+
+    prepared = prepare(TABLE2)
+    prepared.variants = [prepared.spec]
+    compile_variants(prepared, progress=False)
+    shipped = dataclasses.replace(worker.Shipped.of(prepared.folders[0]), origin=str(tmp_path / "elsewhere"))
+    monkeypatch.setenv("TASKDSL_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(worker, "_folders", {})
+    folder = shipped.folder()
+    assert folder == tmp_path / "cache" / "sweep" / f"shipped-{shipped.digest[:16]}"
+    assert sorted(p.name for p in folder.iterdir()) == sorted(shipped.files)
+    controller = Controller(folder)  # checks the library against the manifest's sha256
+    assert controller.manifest["spec_digest"] == shipped.digest
+    assert controller.step([0.1] * 7, [0.1] * 7).status in (0, -7)
+    # Another worker process of that machine finds it: nothing more is written.
+    monkeypatch.setattr(worker, "_folders", {})
+    assert shipped.folder() == folder
+    assert [p.name for p in folder.parent.iterdir()] == [folder.name]
