@@ -70,6 +70,7 @@ def add_tune_parser(subparsers) -> argparse.ArgumentParser:
     direction = p.add_mutually_exclusive_group()
     direction.add_argument("--minimize", dest="maximize", action="store_false", help="(default)")
     direction.add_argument("--maximize", dest="maximize", action="store_true")
+    p.set_defaults(maximize=False)
     p.add_argument("--param", action="append", default=[], required=True, metavar="KEY=LO:HI", help="a tuned key")
     p.add_argument("--trials", type=int, required=True, metavar="N")
     p.add_argument(

@@ -105,17 +105,20 @@ class Journal:
         self._file.close()
 
 
-def columns_of(rows: list[dict[str, Any]], keys: list[str]) -> list[str]:
-    columns = list(LEAD_COLUMNS) + [k for k in keys]
+def columns_of(rows: list[dict[str, Any]], keys: list[str], lead: tuple[str, ...] = ()) -> list[str]:
+    columns = list(lead) + list(LEAD_COLUMNS) + [k for k in keys if k not in lead]
     for row in rows:
         columns += [c for c in row if c not in columns]
     return columns
 
 
-def write_tables(out: Path, rows: list[dict[str, Any]], keys: list[str], stem: str = "results") -> list[Path]:
-    """``<stem>.csv`` and ``<stem>.parquet``: one row per run, sorted by run index."""
-    rows = sorted(rows, key=lambda r: int(r.get("run", r.get("trial", 0))))
-    columns = columns_of(rows, keys) if rows else list(LEAD_COLUMNS) + keys
+def write_tables(
+    out: Path, rows: list[dict[str, Any]], keys: list[str], stem: str = "results", lead: tuple[str, ...] = ()
+) -> list[Path]:
+    """``<stem>.csv`` and ``<stem>.parquet``: one row per run, sorted by run index; ``lead``:
+    columns before the usual ones (a study's trial, objective and feasibility)."""
+    rows = sorted(rows, key=lambda r: int(r["run"]))
+    columns = columns_of(rows, keys, lead)
 
     def cell(value: Any) -> str:
         if value is None:

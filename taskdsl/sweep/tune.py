@@ -207,7 +207,7 @@ def tune(
         )
         best = {"trial": chosen["trial"], "value": chosen["objective"], "params": {k: float(chosen[k]) for k in keys}}
     results.write_plan(folder, plan)
-    written = results.write_tables(folder, rows, keys, stem="study")
+    written = results.write_tables(folder, rows, keys, stem="study", lead=("trial", "objective", "feasible"))
     if best is not None:
         best_spec = spec_with_values(prepared.spec, best["params"])
         header = (

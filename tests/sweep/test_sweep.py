@@ -177,8 +177,8 @@ def test_ctrl_c_keeps_finished_rows_and_resume_completes_them(tmp_path):
 
 def test_tune_on_the_cluster_writes_the_best_spec_and_the_study(tmp_path, make_cluster):
     cluster = make_cluster(2)
-    study = [
-        "tune", str(TABLE2), "--objective", "reach.final_error", "--minimize", "--param", "reach.gain=0.5:5",
+    study = [  # minimized by default
+        "tune", str(TABLE2), "--objective", "reach.final_error", "--param", "reach.gain=0.5:5",
         "--trials", "4", "--constraint", "violations == 0", "--duration", "0.6",
     ]  # fmt: skip
     out, serial = tmp_path / "tune", tmp_path / "tune-serial"
@@ -186,6 +186,7 @@ def test_tune_on_the_cluster_writes_the_best_spec_and_the_study(tmp_path, make_c
     assert done.returncode == 0, done.stderr
     trials = outcome(out, "study.csv")
     assert [int(t["trial"]) for t in trials] == [0, 1, 2, 3]
+    assert list(trials[0])[:4] == ["trial", "objective", "feasible", "run"]
     assert len({t["reach.gain"] for t in trials}) == 4
     feasible = [t for t in trials if t["feasible"] == "True"]
     best = min(feasible, key=lambda t: float(t["objective"]))
