@@ -51,19 +51,18 @@ def prepare(source: str | os.PathLike | Spec) -> Prepared:
 
 
 def push_body(spec: Spec, robot) -> str | None:
-    """The link that random pushes act on: the one carrying the scene's tool frame, else the last link."""
+    """The link that random pushes act on: the robot link the scene's tool frame (else the
+    last link) is fixed to, not a fixed child such as the tool's own body, whose force sensor
+    measures the contact wrench."""
     model = robot.model
     frames = list(model.frames)
     bodies = [f for f in frames if str(f.type).endswith("BODY")]
     if not bodies:
         return None
     tool = spec.scene.tool.frame if spec.scene is not None and spec.scene.tool is not None else None
-    if tool is not None and model.existFrame(tool):
-        frame = frames[model.getFrameId(tool)]
-        for body in reversed(bodies):
-            if body.parentJoint == frame.parentJoint:
-                return str(body.name)
-    return str(bodies[-1].name)
+    anchor = frames[model.getFrameId(tool)] if tool is not None and model.existFrame(tool) else bodies[-1]
+    # Frames are listed parents first: the first body on the anchor's joint is the link itself.
+    return str(next(b for b in bodies if b.parentJoint == anchor.parentJoint).name)
 
 
 def check_variants(prepared: Prepared, plan: Plan) -> None:

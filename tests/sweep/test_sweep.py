@@ -215,6 +215,7 @@ def test_scene_disturbances_seeds_and_pushes(tmp_path):
     rows = outcome(out)
     assert {r["status"] for r in rows} == {"ok"}, [r["error"] for r in rows]
     assert [r["scene.disturbances.0.force"] for r in rows] == ["[0.0, 0.0, 0.0]"] * 2 + ["[15.0, 15.0, 0.0]"] * 2
+    assert json.loads((out / "plan.json").read_text())["push_body"] == "link7"  # the link, not the tool's body
     pushes = [json.loads(r["pushes"]) for r in rows]
     assert all(len(p) == 1 and 5 <= math.dist(p[0][:3], (0, 0, 0)) <= 20 for p in pushes)
     assert len({r["seed"] for r in rows}) == 4 and len({json.dumps(p) for p in pushes}) == 4
