@@ -73,6 +73,10 @@ def test_bad_keys_and_values_are_located_errors_and_write_nothing(tmp_path, caps
     assert not any(line.startswith("keep_orientation.min") for line in listed)
     assert main(["sweep", str(TABLE2), "--metric", "jerkiness", "--workers", "0", "--out", str(out)]) == 2
     assert "--metric: unknown metric 'jerkiness'; available:" in capsys.readouterr().err
+    assert main(["sweep", str(TABLE2), "--workers", "0", "--out", "."]) == 2
+    assert "is the current folder" in capsys.readouterr().err
+    assert main(["sweep", str(TABLE2), "--workers", "0", "--resume", "--out", str(out)]) == 2
+    assert "holds no sweep to resume" in capsys.readouterr().err
     assert main(["sweep", str(TABLE2), "--scheduler", "localhost", "--out", str(out)]) == 2
     assert "--scheduler: 'localhost': expected a scheduler address" in capsys.readouterr().err
     assert not out.exists()
