@@ -40,7 +40,7 @@ def machine() -> str:
 def measure(prepared, workers: int) -> dict:
     plan = build_plan(prepared.catalog, [f"reach.gain=0.5:5:{RUNS}"], [], samples=None, seeds=1, pushes=None,
                       duration=DURATION, base_seed=0, push_body=None)  # fmt: skip
-    warm = build_plan(prepared.catalog, [f"reach.gain=1:2:{workers}"], [], samples=None, seeds=1, pushes=None,
+    warm = build_plan(prepared.catalog, [f"reach.gain=1:2:{max(workers, 1)}"], [], samples=None, seeds=1, pushes=None,
                       duration=0.2, base_seed=1, push_body=None)  # fmt: skip
     rows: list[dict] = []
     if workers == 0:  # serially in this process: the reference without Dask
