@@ -1,13 +1,13 @@
-"""Throughput of ``taskdsl sweep`` on a local Dask cluster: runs per minute for 1 and 2 workers (and serially).
+"""Throughput of ``taskdsl sweep`` on a local Dask cluster: runs per minute, serially and on 1 and 2 workers.
 
 20 runs of 2 s Table II simulations (``specs/table2_point_to_point.yaml``, reach.gain over 20
 values: one compiled controller), on a loopback LocalCluster of W single-threaded worker
 processes. Each cluster is warmed up first (one run per worker: imports, the controller
-written into the worker's temporary folder), then the 20 runs are timed from submission to
-the last result. Overhead per run: (elapsed x W - sum of the runs' own time inside the worker)
-/ runs, i.e. what scheduling, transfer and the driver cost each run (and, on a busy
-machine, the time the OS gave other processes), compared with the run itself and with the
-2 s simulated; and the difference between 1 Dask worker and a plain loop in this process
+found by the worker), then the 20 runs are timed from submission to the last result, three
+times; the best of the three is reported (all three are in the JSON). Overhead per run:
+(elapsed x W - sum of the runs' own time inside the worker) / runs, i.e. what scheduling,
+transfer and the driver cost each run (and, on a busy machine, the time the OS gave other
+processes), compared with the run itself and with the 2 s simulated; and the difference between 1 Dask worker and a plain loop in this process
 over the same runs. Writes benchmarks/results/sweep_throughput.json.
 
     python benchmarks/sweep_throughput.py   (needs pip install -e '.[sweep]')
@@ -15,6 +15,7 @@ over the same runs. Writes benchmarks/results/sweep_throughput.json.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import platform
 import statistics
@@ -28,7 +29,7 @@ from taskdsl.sweep.plan import build_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "specs" / "table2_point_to_point.yaml"
-RUNS, DURATION = 20, 2.0
+RUNS, DURATION, REPEATS = 20, 2.0, 3
 
 
 def machine() -> str:
@@ -38,24 +39,27 @@ def machine() -> str:
 
 
 def measure(prepared, workers: int) -> dict:
+    """The best of REPEATS sweeps of the same 20 runs (a shared machine slows some of them)."""
     plan = build_plan(prepared.catalog, [f"reach.gain=0.5:5:{RUNS}"], [], samples=None, seeds=1, pushes=None,
                       duration=DURATION, base_seed=0, push_body=None)  # fmt: skip
     warm = build_plan(prepared.catalog, [f"reach.gain=1:2:{max(workers, 1)}"], [], samples=None, seeds=1, pushes=None,
                       duration=0.2, base_seed=1, push_body=None)  # fmt: skip
-    rows: list[dict] = []
-    if workers == 0:  # serially in this process: the reference without Dask
-        run_tasks(prepared, warm, warm.runs[:1], workers=0, scheduler=None, log_dir=None, on_row=lambda r: None)
-        start = time.perf_counter()
-        run_tasks(prepared, plan, plan.runs, workers=0, scheduler=None, log_dir=None, on_row=rows.append)
-        return summary(workers, rows, time.perf_counter() - start)
-    with execute.dask_client(workers, None) as client:
-        run_tasks(prepared, warm, warm.runs, workers=workers, scheduler=None, log_dir=None, on_row=lambda r: None,
-                  client=client)  # fmt: skip
-        start = time.perf_counter()
-        run_tasks(prepared, plan, plan.runs, workers=workers, scheduler=None, log_dir=None, on_row=rows.append,
-                  client=client)  # fmt: skip
-        elapsed = time.perf_counter() - start
-    return summary(workers, rows, elapsed)
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(execute.dask_client(workers, None)) if workers else None
+
+        def sweep(runs, rows: list) -> float:
+            start = time.perf_counter()
+            run_tasks(prepared, plan, runs, workers=workers, scheduler=None, log_dir=None, on_row=rows.append,
+                      client=client)  # fmt: skip
+            return time.perf_counter() - start
+
+        sweep(warm.runs, [])
+        trials = []
+        for _ in range(REPEATS):
+            rows: list[dict] = []
+            trials.append(summary(workers, rows, sweep(plan.runs, rows)))
+    best = max(trials, key=lambda t: t["runs_per_minute"])
+    return {**best, "runs_per_minute_of_each_repeat": [t["runs_per_minute"] for t in trials]}
 
 
 def summary(workers: int, rows: list[dict], elapsed: float) -> dict:
