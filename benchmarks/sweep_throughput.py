@@ -8,7 +8,8 @@ times; the best of the three is reported (all three are in the JSON). Overhead p
 (elapsed x W - sum of the runs' own time inside the worker) / runs, i.e. what scheduling,
 transfer and the driver cost each run (and, on a busy machine, the time the OS gave other
 processes), compared with the run itself and with the 2 s simulated; and the difference
-between 1 Dask worker and a plain loop in this process over the same runs. Writes benchmarks/results/sweep_throughput.json.
+between 1 Dask worker and a plain loop in this process over the same runs.
+Writes benchmarks/results/sweep_throughput.json.
 
     python benchmarks/sweep_throughput.py   (needs pip install -e '.[sweep]')
 """
