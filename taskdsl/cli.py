@@ -1,4 +1,4 @@
-"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare, studio.
+"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare, studio, sweep, tune.
 
 Errors taskdsl raises on purpose (:class:`~taskdsl.errors.TaskdslError`) are printed as
 located messages, without a traceback, and exit with their class's status
@@ -117,6 +117,11 @@ def build_parser() -> argparse.ArgumentParser:
     from taskdsl.studio.cli import add_studio_parser  # needs no optional package until it runs
 
     add_studio_parser(sub)
+
+    from taskdsl.sweep.cli import add_sweep_parser, add_tune_parser  # loads neither Dask nor Optuna
+
+    add_sweep_parser(sub)
+    add_tune_parser(sub)
     return parser
 
 
