@@ -29,8 +29,8 @@ from typing import Any
 import numpy as np
 
 from taskdsl.errors import Location, SpecError
+from taskdsl.levels import STRATEGIES
 from taskdsl.spec import Spec
-from taskdsl.spec.types import STRATEGIES as KNOWN_STRATEGIES
 
 PARAMETER, TARGET, SCENE, CODE = "parameter", "target", "scene", "code"
 #: Parameters that also set what the simulated arm does or how its log measures limits.
@@ -135,8 +135,8 @@ class KeyCatalog:
     def check(self, key: Key, raw: Any, where: Location) -> Value:
         """``raw`` (a YAML scalar or list) as a value of ``key``: normalized, or a SpecError."""
         if key.name == "controller.strategy":
-            if raw not in KNOWN_STRATEGIES:
-                raise SpecError(f"{key.name}: unknown strategy {raw!r}; allowed: {', '.join(KNOWN_STRATEGIES)}", where)
+            if raw not in STRATEGIES:
+                raise SpecError(f"{key.name}: unknown strategy {raw!r}; allowed: {', '.join(STRATEGIES)}", where)
             return str(raw)
         if key.kind == CODE:
             if isinstance(raw, bool) or not isinstance(raw, int) or raw < 1:
