@@ -47,8 +47,8 @@ def daqp_library() -> Path:
             run_compiler([cc, *CFLAGS, "-I", str(source / "include"), "-c", str(c_file), "-o", str(obj)], work)
             objects.append(str(obj))
         run_compiler(["ar", "rcs", "libdaqp.a", *objects], work)
-        for obj in objects:
-            os.remove(obj)
+        for name in objects:
+            os.remove(name)
 
     # build_once checks the entry's recorded digests and rebuilds a damaged archive.
     build_once(final, build)

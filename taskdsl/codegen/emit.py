@@ -14,13 +14,15 @@ import json
 import re
 import shutil
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 import jinja2
 import numpy as np
 
 from taskdsl import __version__
-from taskdsl.levels import SHIFT_TOL, Hierarchy
+from taskdsl.levels import PROBLEM_INPUTS, PROBLEM_OUTPUTS, SHIFT_TOL, Hierarchy
+from taskdsl.levels.hierarchy import PROBLEM_OUTPUT_SHAPES
 from taskdsl.outdir import GENERATED
 from taskdsl.resources import codegen_dir
 
@@ -142,6 +144,43 @@ STATUS_CODES: tuple[tuple[str, int, str], ...] = (
 )
 
 
+class OutputField(NamedTuple):
+    """One member of the step's output struct ``<prefix>_output`` (header, ctypes, manifest)."""
+
+    name: str
+    """The member's name in C, in ctypes and in the manifest's "outputs"."""
+    ctype: str
+    """``"double"`` or ``"int"``."""
+    size: str
+    """Its length: ``"n"`` (joints), ``"rows"`` (task rows), ``"levels"`` or ``"1"`` (a scalar)."""
+    doc: str
+    """The header's comment."""
+
+
+#: The output struct, in member order: the one description the header's struct and the
+#: manifest's "outputs" are generated from (tests/codegen/test_output_struct.py checks
+#: runtime.controller's ctypes struct against the compiled header).
+OUTPUT_FIELDS: tuple[OutputField, ...] = (
+    OutputField("qdot_v", "double", "n", "the command"),
+    OutputField("slack", "double", "rows", "optimal slack of every task row"),
+    OutputField("sigma", "double", "rows", "task values (in their subspaces)"),
+    OutputField("sigma_lower", "double", "rows", "task bounds sigma_min"),
+    OutputField("sigma_upper", "double", "rows", "task bounds sigma_max"),
+    OutputField("velocity_lower", "double", "rows", "sigma_dot_m"),
+    OutputField("velocity_upper", "double", "rows", "sigma_dot_M"),
+    OutputField("qdot_lower", "double", "n", "joint safety bounds on qdot_v"),
+    OutputField("qdot_upper", "double", "n", "joint safety bounds on qdot_v (upper)"),
+    OutputField("level_status", "int", "levels", "DAQP exit flag per level (> 0 ok, 0 not solved)"),
+    OutputField("status", "int", "1", "the step's return value (the codes above)"),
+    OutputField("iterations", "int", "1", "active-set iterations, all levels"),
+)
+
+
+def output_sizes(hierarchy: Hierarchy) -> dict[str, int]:
+    """The lengths the output struct's sizes stand for (used entries, before the C's max(., 1))."""
+    return {"n": hierarchy.n, "rows": hierarchy.rows, "levels": len(hierarchy.levels), "1": 1}
+
+
 def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, library: str) -> dict:
     """The machine-readable description of the generated controller."""
     return {
@@ -169,20 +208,7 @@ def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, librar
             },
             {"name": "p", "size": hierarchy.parameters.size, "meaning": "runtime parameters, see 'parameters'"},
         ],
-        "outputs": [
-            {"name": "qdot_v", "size": hierarchy.n},
-            {"name": "slack", "size": hierarchy.rows},
-            {"name": "sigma", "size": hierarchy.rows},
-            {"name": "sigma_lower", "size": hierarchy.rows},
-            {"name": "sigma_upper", "size": hierarchy.rows},
-            {"name": "velocity_lower", "size": hierarchy.rows},
-            {"name": "velocity_upper", "size": hierarchy.rows},
-            {"name": "qdot_lower", "size": hierarchy.n},
-            {"name": "qdot_upper", "size": hierarchy.n},
-            {"name": "level_status", "size": len(hierarchy.levels)},
-            {"name": "status", "size": 1},
-            {"name": "iterations", "size": 1},
-        ],
+        "outputs": [{"name": f.name, "size": output_sizes(hierarchy)[f.size]} for f in OUTPUT_FIELDS],
         "parameters": [p.manifest() for p in hierarchy.parameters.parameters],
         "levels": [
             {
@@ -231,6 +257,21 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         path.write_text(f"/* {stamp} */\n" + path.read_text())
 
     weights = [w for level in hierarchy.levels for w in level.weights]
+    # The task data struct of the C core, one member per output of the problem function.
+    c_sizes = {"rows": "NROWS", "n": "N"}
+    problem_output_fields = [
+        {
+            "name": name,
+            "size": " * ".join(c_sizes[dim] for dim in PROBLEM_OUTPUT_SHAPES[name]),
+            "doc": " x ".join(PROBLEM_OUTPUT_SHAPES[name]) or "scalar",
+        }
+        for name in PROBLEM_OUTPUTS
+    ]
+    # The output struct's members with their C lengths (at least 1: no zero-length arrays).
+    alloc = {"n": str(hierarchy.n), "rows": str(max(hierarchy.rows, 1)), "levels": str(max(len(hierarchy.levels), 1))}
+    output_fields = [
+        {"name": f.name, "ctype": f.ctype, "length": alloc.get(f.size), "doc": f.doc} for f in OUTPUT_FIELDS
+    ]
     offsets = {p.name: p.offset for p in hierarchy.parameters.parameters}
     context = {
         "stamp": stamp,
@@ -262,6 +303,10 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "sz_iw_initial": initial.sz_iw(),
         "sz_w_initial": initial.sz_w(),
         "q0": _c_list(np.zeros(hierarchy.n)),
+        "problem_inputs": PROBLEM_INPUTS,
+        "problem_outputs": PROBLEM_OUTPUTS,
+        "problem_output_fields": problem_output_fields,
+        "output_fields": output_fields,
         "steps": 1000,
         "build_command": build_command(prefix, "example"),
         # -- strategy-specific context (strategies' templates read these; add keys here) --
@@ -275,6 +320,11 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
             for i in range(t.dim)
         ],
     }
+    own = hierarchy.strategy.context(hierarchy)
+    clash = sorted(set(own) & set(context))
+    if clash:
+        raise ValueError(f"strategy '{hierarchy.strategy.name}': its template context replaces {', '.join(clash)}")
+    context.update(own)
     environment = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(codegen_dir() / "templates")),
         undefined=jinja2.StrictUndefined,

@@ -31,7 +31,10 @@ order (equal numbers: weighted, alpha = 0), ``controller.ghc.priorities`` / ``ab
 refine it, and ``controller.ghc.schedule`` lists timed changes, each a transition along
 eq. (20) from the matrix before to the matrix after:
 
-.. math::  \\alpha(t) = \\alpha^- + (\\alpha^+ - \\alpha^-)\\,\\tfrac12\\big(1 - \\cos(\\pi\\,\\tfrac{t - t_1}{t_2 - t_1})\\big).
+.. math::
+
+    \\alpha(t) = \\alpha^- + (\\alpha^+ - \\alpha^-)\\,\\tfrac12
+    \\big(1 - \\cos(\\pi\\,\\tfrac{t - t_1}{t_2 - t_1})\\big).
 
 All of it is runtime parameters of the compiled controller (:func:`add_parameters`):
 
@@ -68,14 +71,18 @@ sorted by priority number, spec order within a number.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from taskdsl.errors import SpecError
-from taskdsl.levels.strategy import Strategy, register
+from taskdsl.levels.strategy import Strategy
 from taskdsl.spec.check import ghc_task_diagnostics
 from taskdsl.spec.types import GhcSpec, PriorityRelation, Spec
 from taskdsl.tasks import ParameterTable
+
+if TYPE_CHECKING:
+    from taskdsl.levels.hierarchy import Hierarchy
 
 
 def settings_of(spec: Spec) -> GhcSpec:
@@ -236,4 +243,26 @@ def range_activation(sigma: float, lower: float, upper: float, buffer: float) ->
     return quintic((excess + buffer) / buffer)
 
 
-GHC = register(Strategy("ghc", "ghc.c.j2", check, add_parameters))
+def context(hierarchy: Hierarchy) -> dict[str, Any]:
+    """The template's tables: the stage count, the parameter offsets, each row's task and buffer."""
+    offsets = {p.name: p.offset for p in hierarchy.parameters.parameters}
+    shapes = {p.name: p.shape for p in hierarchy.parameters.parameters}
+    row_task = [index for index, task in enumerate(hierarchy.tasks) for _ in range(task.dim)]
+    row_buffer = [
+        offsets[task.name + ACTIVATION_SUFFIX] + r if task.name + ACTIVATION_SUFFIX in offsets else -1
+        for task in hierarchy.tasks
+        for r in range(task.dim)
+    ]
+    return {
+        "ghc_tasks": len(hierarchy.tasks),
+        "ghc_stages": shapes["ghc.start"][0],
+        "ghc_offsets": {name.removeprefix("ghc."): offsets[name] for name in GHC_PARAMETERS},
+        "ghc_row_task": row_task,
+        "ghc_row_buffer": row_buffer,
+    }
+
+
+#: The strategy's runtime parameters whose offsets the template needs.
+GHC_PARAMETERS = ("ghc.alpha", "ghc.start", "ghc.duration", "ghc.tolerance", "ghc.time", "ghc.run")
+
+GHC = Strategy("ghc", "ghc.c.j2", check, add_parameters, context)

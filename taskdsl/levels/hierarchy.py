@@ -11,11 +11,15 @@ Everything numeric in these QPs comes from one function of (q, q_v, qdot_prev, p
 here once so the kinematics are evaluated once per step for all levels:
 ``problem(q, q_v, qdot_prev, p) -> (A, vel_lower, vel_upper, qdot_lower, qdot_upper, sigma,
 sigma_lower, sigma_upper, rho)`` with the rows of all levels stacked in priority order.
+Its outputs are addressed by name, never by position: :class:`ProblemData` is the one list
+(``PROBLEM_OUTPUTS``, ``PROBLEM_OUTPUT_INDEX`` and the generated C's ``PROBLEM_OUT_<NAME>``
+indices are derived from it), :func:`evaluate_problem` evaluates it into named arrays.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -36,17 +40,49 @@ SHIFT_TOL = 2e-9
 DEFAULT_ACCELERATION = 100.0
 
 PROBLEM_INPUTS = ("q", "q_v", "qdot_prev", "p")
-PROBLEM_OUTPUTS = (
-    "A",
-    "vel_lower",
-    "vel_upper",
-    "qdot_lower",
-    "qdot_upper",
-    "sigma",
-    "sigma_lower",
-    "sigma_upper",
-    "rho",
-)
+
+
+class ProblemData(NamedTuple):
+    """The outputs of the ``problem`` function, in its output order (the one list of them).
+
+    Shapes use n (joints) and rows (task rows of all levels, stacked in priority order).
+    """
+
+    A: np.ndarray
+    """(rows, n): the task Jacobians d sigma / d q_v, stacked."""
+    vel_lower: np.ndarray
+    """(rows,): sigma_dot_m, the lower velocity bound of each row (task units / s)."""
+    vel_upper: np.ndarray
+    """(rows,): sigma_dot_M, the upper velocity bound of each row (task units / s)."""
+    qdot_lower: np.ndarray
+    """(n,): the joint safety bounds' lower side on qdot_v (rad/s)."""
+    qdot_upper: np.ndarray
+    """(n,): the joint safety bounds' upper side on qdot_v (rad/s)."""
+    sigma: np.ndarray
+    """(rows,): the task values (in their subspaces, task units)."""
+    sigma_lower: np.ndarray
+    """(rows,): sigma_min (task units; <= -1e20: no lower side)."""
+    sigma_upper: np.ndarray
+    """(rows,): sigma_max (task units; >= 1e20: no upper side)."""
+    rho: float
+    """The regularization rho, at least :data:`RHO_MIN`."""
+
+
+PROBLEM_OUTPUTS: tuple[str, ...] = ProblemData._fields
+#: name -> index of the output of the ``problem`` function (and of ``res[]`` in the C).
+PROBLEM_OUTPUT_INDEX: dict[str, int] = {name: i for i, name in enumerate(PROBLEM_OUTPUTS)}
+#: Shape of each output in the symbols "rows" and "n" (() for a scalar), for the C's arrays.
+PROBLEM_OUTPUT_SHAPES: dict[str, tuple[str, ...]] = {
+    "A": ("rows", "n"),
+    "vel_lower": ("rows",),
+    "vel_upper": ("rows",),
+    "qdot_lower": ("n",),
+    "qdot_upper": ("n",),
+    "sigma": ("rows",),
+    "sigma_lower": ("rows",),
+    "sigma_upper": ("rows",),
+    "rho": (),
+}
 
 
 @dataclass(frozen=True)
@@ -190,17 +226,18 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         return ca.vertcat(*[getattr(row, attribute) for row in ordered]) if ordered else ca.SX(0, 1)
 
     jacobian = ca.vertcat(*[row.jacobian for row in ordered]) if ordered else ca.SX(0, n)
-    outputs = [
-        ca.densify(jacobian),
-        ca.densify(stack("velocity_lower")),
-        ca.densify(stack("velocity_upper")),
-        ca.densify(qdot_lower),
-        ca.densify(qdot_upper),
-        ca.densify(stack("value")),
-        ca.densify(stack("lower")),
-        ca.densify(stack("upper")),
-        ca.fmax(rho, RHO_MIN),
-    ]
+    symbolic: dict[str, ca.SX] = {
+        "A": ca.densify(jacobian),
+        "vel_lower": ca.densify(stack("velocity_lower")),
+        "vel_upper": ca.densify(stack("velocity_upper")),
+        "qdot_lower": ca.densify(qdot_lower),
+        "qdot_upper": ca.densify(qdot_upper),
+        "sigma": ca.densify(stack("value")),
+        "sigma_lower": ca.densify(stack("lower")),
+        "sigma_upper": ca.densify(stack("upper")),
+        "rho": ca.fmax(rho, RHO_MIN),
+    }
+    outputs = [symbolic[name] for name in PROBLEM_OUTPUTS]  # the order of ProblemData
     # cse: frames used by several tasks are inlined once per use; merge the common parts.
     problem = ca.Function(
         "problem", [q, q_v, qdot_prev, p], outputs, list(PROBLEM_INPUTS), list(PROBLEM_OUTPUTS), {"cse": True}
@@ -226,4 +263,14 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         parameters,
         problem,
         initial,
+    )
+
+
+def evaluate_problem(hierarchy: Hierarchy, q, q_v, qdot_prev, p) -> ProblemData:
+    """The ``problem`` function at one state, as named float arrays (A as (rows, n))."""
+    out = hierarchy.problem(q, q_v, qdot_prev, p)
+    values = {name: np.array(out[PROBLEM_OUTPUT_INDEX[name]], dtype=float) for name in PROBLEM_OUTPUTS}
+    arrays = {name: value.ravel() for name, value in values.items() if name not in ("A", "rho")}
+    return ProblemData(
+        A=values["A"].reshape(hierarchy.rows, hierarchy.n), rho=float(values["rho"].reshape(-1)[0]), **arrays
     )

@@ -32,9 +32,9 @@ The generated C is ``codegen/templates/hqp.c.j2``; the Python reference is
 
 from __future__ import annotations
 
-from taskdsl.levels.strategy import Strategy, register
+from taskdsl.levels.strategy import Strategy
 
 #: HQP expresses every task type and inequality tasks at any level; it has no parameters
 #: beyond the common ones. Only ``ghc`` reads a spec's ``priorities:`` section; HQP solves
 #: the static hierarchy of the tasks' ``priority`` numbers.
-HQP = register(Strategy("hqp", "hqp.c.j2"))
+HQP = Strategy("hqp", "hqp.c.j2")

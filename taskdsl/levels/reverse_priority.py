@@ -33,11 +33,12 @@ See docs/reverse_priority.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from taskdsl.errors import SpecError
-from taskdsl.levels.strategy import Strategy, register
+from taskdsl.levels.strategy import Strategy
 from taskdsl.spec.types import ReversePrioritySpec, Spec
 from taskdsl.tasks import ParameterTable
 
@@ -147,11 +148,13 @@ def check_joint_buffer(
     if too_wide.size:
         j = int(too_wide[np.argmin(step[too_wide])])
         name = joint_names[j] if joint_names is not None else f"joint {j}"
+        window = f"{step[j]:.4g}"
         raise SpecError(
-            f"reverse_priority joint_buffer {settings.joint_buffer:g} rad/s is not below the acceleration step a_max T = "
-            f"{step[j]:.4g} rad/s of {name} (limits.acceleration {step[j] / period:.4g} rad/s^2 at {1.0 / period:g} Hz): the "
-            f"joint constraints would act on every smooth command and the loop can diverge; use less than {step[j]:.4g} rad/s "
-            f"(e.g. {JOINT_BUFFER_FRACTION * step[j]:.4g}), or leave it out for the default min({DEFAULT_JOINT_BUFFER:g}, a_max T / 2)",
+            f"reverse_priority joint_buffer {settings.joint_buffer:g} rad/s is not below the acceleration step "
+            f"a_max T = {window} rad/s of {name} (limits.acceleration {step[j] / period:.4g} rad/s^2 at "
+            f"{1.0 / period:g} Hz): the joint constraints would act on every smooth command and the loop can "
+            f"diverge; use less than {window} rad/s (e.g. {JOINT_BUFFER_FRACTION * step[j]:.4g}), or leave it out "
+            f"for the default min({DEFAULT_JOINT_BUFFER:g}, a_max T / 2)",
             settings.where("joint_buffer"),
         )
 
@@ -180,4 +183,47 @@ def add_parameters(spec: Spec, parameters: ParameterTable) -> None:
             parameters.add(task.name + DEACTIVATION_SUFFIX, np.full(k, settings.deactivation_buffer))
 
 
-REVERSE_PRIORITY = register(Strategy("reverse_priority", "reverse_priority.c.j2", check, add_parameters))
+#: Stage kinds as the template's ``STAGE_*`` codes.
+STAGE_CODES = {JOINT: 0, RANGE: 1, EQUALITY: 2}
+
+
+def context(hierarchy) -> dict[str, Any]:
+    """The template's stage table (from :func:`stages`), its row list and parameter offsets.
+
+    ``rp_stages``: per stage (highest priority first) its kind code, level, first entry in
+    ``rp_stage_rows``, row count, offsets in p of its activation (-1: none) and deactivation
+    buffer (-1: none), and a comment naming it by indices (names reach C only as strings).
+    """
+    offsets = {p.name: p.offset for p in hierarchy.parameters.parameters}
+    task_index = {task.name: i for i, task in enumerate(hierarchy.tasks)}
+    rows: list[int] = []
+    table = []
+    for stage in stages(hierarchy):
+        if stage.kind == JOINT:
+            j = stage.rows[0]
+            beta_p, beta_v, comment = -1, offsets[JOINT_BUFFER] + j, f"joint {j}"
+        elif stage.kind == RANGE:
+            name = str(stage.task)  # a range stage names its task
+            i = stage.rows[0] - hierarchy.tasks[task_index[name]].offset
+            beta_p = offsets[name + ACTIVATION_SUFFIX] + i
+            beta_v = offsets[name + DEACTIVATION_SUFFIX] + i
+            comment = f"task {task_index[name]} row {i} (range)"
+        else:
+            members = sorted(
+                {task_index[t.name] for t in hierarchy.tasks for r in stage.rows if t.offset <= r < t.offset + t.dim}
+            )
+            beta_p, beta_v, comment = -1, -1, f"tasks {', '.join(map(str, members))} (equality)"
+        table.append((STAGE_CODES[stage.kind], stage.level, len(rows), len(stage.rows), beta_p, beta_v, comment))
+        rows += stage.rows
+    equality_sizes = [len(stage.rows) for stage in stages(hierarchy) if stage.kind == EQUALITY]
+    return {
+        "rp_stages": table,
+        "rp_stage_rows": rows,
+        "rp_mmax": max([1, *equality_sizes]),
+        "rp_offsets": {
+            name.removeprefix("reverse_priority."): offsets[name] for name in (LAMBDA, DAMPING, THRESHOLD, BLEND)
+        },
+    }
+
+
+REVERSE_PRIORITY = Strategy("reverse_priority", "reverse_priority.c.j2", check, add_parameters, context)

@@ -14,11 +14,12 @@ to show what taskdsl saves.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from taskdsl.levels import SHIFT_TOL, Hierarchy
+from taskdsl.levels import SHIFT_TOL, Hierarchy, evaluate_problem
 
 METHODS = ("qpoases", "ipopt")
 
@@ -47,7 +48,7 @@ class ReferenceSolver:
         n = self.hierarchy.n
         nvar = n + dim
         if self.method == "qpoases":
-            options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
+            options: dict[str, Any] = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
             return ca.conic(
                 "level", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows, nvar)}, options
             )
@@ -55,18 +56,19 @@ class ReferenceSolver:
         h = ca.SX.sym("h", nvar)  # diagonal of the Hessian
         c = ca.SX.sym("c", rows, nvar)
         problem = {"x": x, "p": ca.vertcat(h, ca.vec(c)), "f": 0.5 * ca.dot(h * x, x), "g": ca.mtimes(c, x)}
-        options = {"print_time": False, "error_on_fail": False, "ipopt": {"print_level": 0, "tol": 1e-12, "sb": "yes"}}
+        options = {
+            "print_time": False,
+            "error_on_fail": False,
+            "ipopt": {"print_level": 0, "tol": 1e-12, "sb": "yes"},
+        }
         return ca.nlpsol("level", "ipopt", problem, options)
 
     def solve(self, q, q_v, qdot_prev, params) -> ReferenceResult:
         h = self.hierarchy
         n = h.n
-        out = h.problem(q, q_v, qdot_prev, params)
-        A = np.array(out[0]).reshape(h.rows, n)
-        vel_lower, vel_upper = np.array(out[1]).ravel(), np.array(out[2]).ravel()
-        qdot_lower, qdot_upper = np.array(out[3]).ravel(), np.array(out[4]).ravel()
-        sigma = np.array(out[5]).ravel()
-        rho = float(out[8])
+        data = evaluate_problem(h, q, q_v, qdot_prev, params)
+        A, vel_lower, vel_upper = data.A, data.vel_lower, data.vel_upper
+        qdot_lower, qdot_upper, sigma, rho = data.qdot_lower, data.qdot_upper, data.sigma, data.rho
         shift_lower, shift_upper = np.zeros(h.rows), np.zeros(h.rows)
         slack = np.zeros(h.rows)
         qdot = np.clip(np.zeros(n), qdot_lower, qdot_upper)

@@ -16,13 +16,14 @@ original (unscaled) form,
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
-from taskdsl.levels import Hierarchy
+from taskdsl.levels import Hierarchy, evaluate_problem
 from taskdsl.levels.ghc import ACTIVATION_SUFFIX, alpha_at, range_activation
 from taskdsl.runtime.reference import ReferenceResult
-from taskdsl.runtime.reference_hqp import problem_data
 
 
 def generalized_projector(A: np.ndarray, row_alpha: np.ndarray, tolerance: float) -> tuple[np.ndarray, list[int]]:
@@ -62,7 +63,7 @@ class GhcReference:
         self.nt = len(hierarchy.tasks)
         n, rows = hierarchy.n, hierarchy.rows
         nvar = n * self.nt + rows
-        options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
+        options: dict[str, Any] = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
         self._solver = ca.conic(
             "ghc", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows + n, nvar)}, options
         )
@@ -111,11 +112,10 @@ class GhcReference:
         """The GHC command at schedule time t (s)."""
         h, nt = self.hierarchy, self.nt
         n, rows = h.n, h.rows
-        data = problem_data(h, q, q_v, qdot_prev, params)
-        A, rho = data["A"], data["rho"]
+        data = evaluate_problem(h, q, q_v, qdot_prev, params)
+        A, rho = data.A, data.rho
         tolerance = float(self.parameter(params, "ghc.tolerance").ravel()[0])
-        out = h.problem(q, q_v, qdot_prev, params)
-        activation = self.activation(params, data["sigma"], np.array(out[6]).ravel(), np.array(out[7]).ravel())
+        activation = self.activation(params, data.sigma, data.sigma_lower, data.sigma_upper)
         P = self.projectors(A, self.alpha(params, t), max(tolerance, 1e-12), activation)
         nvar = n * nt + rows
         C = np.zeros((rows + n, nvar))
@@ -125,23 +125,23 @@ class GhcReference:
             C[r, n * nt + r] = -1.0
         for i in range(nt):
             C[rows:, i * n : (i + 1) * n] = P[i]
-        lba = np.concatenate([data["lower"], data["qdot_lower"]])
-        uba = np.concatenate([data["upper"], data["qdot_upper"]])
+        lba = np.concatenate([data.vel_lower, data.qdot_lower])
+        uba = np.concatenate([data.vel_upper, data.qdot_upper])
         lba, uba = np.where(lba <= -1e20, -np.inf, lba), np.where(uba >= 1e20, np.inf, uba)
         weights = np.concatenate([level.weights for level in h.levels])
         hess = np.diag(np.concatenate([np.full(n * nt, rho), weights]))
         sol = self._solver(h=hess, g=np.zeros(nvar), a=C, lba=lba, uba=uba)
         if not self._solver.stats()["success"]:
             return ReferenceResult(
-                np.clip(np.zeros(n), data["qdot_lower"], data["qdot_upper"]),
+                np.clip(np.zeros(n), data.qdot_lower, data.qdot_upper),
                 np.zeros(rows),
                 1,
-                data["sigma"],
-                data["qdot_lower"],
-                data["qdot_upper"],
+                data.sigma,
+                data.qdot_lower,
+                data.qdot_upper,
             )
         x = np.array(sol["x"]).ravel()
-        qdot = np.clip(sum(P[i] @ x[i * n : (i + 1) * n] for i in range(nt)), data["qdot_lower"], data["qdot_upper"])
+        qdot = np.clip(sum(P[i] @ x[i * n : (i + 1) * n] for i in range(nt)), data.qdot_lower, data.qdot_upper)
         achieved = A @ qdot
-        slack = achieved - np.clip(achieved, data["lower"], data["upper"])
-        return ReferenceResult(qdot, slack, 0, data["sigma"], data["qdot_lower"], data["qdot_upper"])
+        slack = achieved - np.clip(achieved, data.vel_lower, data.vel_upper)
+        return ReferenceResult(qdot, slack, 0, data.sigma, data.qdot_lower, data.qdot_upper)

@@ -16,27 +16,15 @@ compiled code; :func:`lexicographic_costs` gives the quantity both must minimize
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
-from taskdsl.levels import SHIFT_TOL, Hierarchy
+from taskdsl.levels import SHIFT_TOL, Hierarchy, ProblemData, evaluate_problem
 from taskdsl.runtime.reference import ReferenceResult
 
 SATISFIED_TOL = 1e-8  # as in the generated C
-
-
-def problem_data(hierarchy: Hierarchy, q, q_v, qdot_prev, params) -> dict[str, np.ndarray]:
-    """The numeric task data of one step, as numpy arrays (A is rows x n)."""
-    out = hierarchy.problem(q, q_v, qdot_prev, params)
-    return {
-        "A": np.array(out[0]).reshape(hierarchy.rows, hierarchy.n),
-        "lower": np.array(out[1]).ravel(),
-        "upper": np.array(out[2]).ravel(),
-        "qdot_lower": np.array(out[3]).ravel(),
-        "qdot_upper": np.array(out[4]).ravel(),
-        "sigma": np.array(out[5]).ravel(),
-        "rho": float(out[8]),
-    }
 
 
 def violations(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, qdot: np.ndarray) -> np.ndarray:
@@ -61,7 +49,7 @@ class HqpReference:
 
     def __init__(self, hierarchy: Hierarchy) -> None:
         self.hierarchy = hierarchy
-        options = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
+        options: dict[str, Any] = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
         n = hierarchy.n
         self._solvers = [
             ca.conic(
@@ -79,9 +67,9 @@ class HqpReference:
     def solve(self, q, q_v, qdot_prev, params) -> ReferenceResult:
         h = self.hierarchy
         n = h.n
-        data = problem_data(h, q, q_v, qdot_prev, params)
-        A, lower, upper = data["A"], data["lower"], data["upper"]
-        qdot_lower, qdot_upper, rho = data["qdot_lower"], data["qdot_upper"], data["rho"]
+        data = evaluate_problem(h, q, q_v, qdot_prev, params)
+        A, lower, upper = data.A, data.vel_lower, data.vel_upper
+        qdot_lower, qdot_upper, rho = data.qdot_lower, data.qdot_upper, data.rho
         fixed_lower, fixed_upper = np.zeros(h.rows), np.zeros(h.rows)
         slack = np.zeros(h.rows)
         qdot = np.clip(np.zeros(n), qdot_lower, qdot_upper)
@@ -109,7 +97,7 @@ class HqpReference:
                     np.clip(np.zeros(n), qdot_lower, qdot_upper),
                     slack,
                     level.index + 1,
-                    data["sigma"],
+                    data.sigma,
                     qdot_lower,
                     qdot_upper,
                 )
@@ -131,11 +119,11 @@ class HqpReference:
                 upper[own] + SHIFT_TOL * (1 + np.abs(upper[own])),
                 achieved + SHIFT_TOL * (1 + np.abs(achieved)),
             )
-        return ReferenceResult(qdot, slack, 0, data["sigma"], qdot_lower, qdot_upper)
+        return ReferenceResult(qdot, slack, 0, data.sigma, qdot_lower, qdot_upper)
 
 
 def lexicographic_solve(
-    hierarchy: Hierarchy, data: dict[str, np.ndarray], tolerance: float = 1e-9
+    hierarchy: Hierarchy, data: ProblemData, tolerance: float = 1e-9
 ) -> tuple[np.ndarray, np.ndarray]:
     """An independent lexicographic solve, without Proposition 4.1.
 
@@ -154,7 +142,7 @@ def lexicographic_solve(
         ``(V, qdot)``: the optimal cost of every level and the last level's solution.
     """
     n, rows = hierarchy.n, hierarchy.rows
-    A, lower, upper = data["A"], data["lower"], data["upper"]
+    A, lower, upper = data.A, data.vel_lower, data.vel_upper
     x = ca.SX.sym("x", n + rows)
     qdot, s = x[:n], x[n:]
     costs = [
@@ -164,8 +152,8 @@ def lexicographic_solve(
     g_rows = ca.mtimes(ca.DM(A), qdot) - s
     lbg_rows = np.where(lower <= -1e20, -np.inf, lower)
     ubg_rows = np.where(upper >= 1e20, np.inf, upper)
-    lbx = np.concatenate([data["qdot_lower"], np.full(rows, -np.inf)])
-    ubx = np.concatenate([data["qdot_upper"], np.full(rows, np.inf)])
+    lbx = np.concatenate([data.qdot_lower, np.full(rows, -np.inf)])
+    ubx = np.concatenate([data.qdot_upper, np.full(rows, np.inf)])
     optimal: list[float] = []
     solution = np.zeros(n + rows)
     for k, cost in enumerate(costs):

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taskdsl.levels import Hierarchy
+from taskdsl.levels import Hierarchy, evaluate_problem
 from taskdsl.levels.reverse_priority import (
     ACTIVATION_SUFFIX,
     BLEND,
@@ -155,11 +155,10 @@ class ReversePriorityReference:
         h = self.hierarchy
         n, rows = h.n, h.rows
         params = np.asarray(params, dtype=float)
-        out = h.problem(q, q_v, qdot_prev, params)
-        A = np.array(out[0]).reshape(rows, n)
-        vel_lower, vel_upper = np.array(out[1]).ravel(), np.array(out[2]).ravel()
-        qdot_lower, qdot_upper = np.array(out[3]).ravel(), np.array(out[4]).ravel()
-        sigma, sigma_lower, sigma_upper = (np.array(out[i]).ravel() for i in (5, 6, 7))
+        data = evaluate_problem(h, q, q_v, qdot_prev, params)
+        A, vel_lower, vel_upper = data.A, data.vel_lower, data.vel_upper
+        qdot_lower, qdot_upper = data.qdot_lower, data.qdot_upper
+        sigma, sigma_lower, sigma_upper = data.sigma, data.sigma_lower, data.sigma_upper
         lam = self._param(params, LAMBDA)
         mu = self._param(params, DAMPING)
         eps = self._param(params, THRESHOLD)
@@ -216,13 +215,16 @@ class ReversePriorityReference:
                 buffer = self._param(params, JOINT_BUFFER, j)
                 # Joint safety bounds are velocity bounds already (they shrink near a position
                 # or torque limit): only the velocity part h_V of the activation applies.
-                sides = [(qdot_lower[j], None, buffer, -1), (qdot_upper[j], None, buffer, +1)]
+                sides: list[tuple[float, float | None, float, int]] = [
+                    (qdot_lower[j], None, buffer, -1),
+                    (qdot_upper[j], None, buffer, +1),
+                ]
             else:
-                r = stage.rows[0]
+                r, task = stage.rows[0], str(stage.task)  # a range stage names its task
                 c = A[r]
-                i = r - self._task_offset[stage.task]
-                beta_p = self._param(params, stage.task + ACTIVATION_SUFFIX, i)
-                beta_v = self._param(params, stage.task + DEACTIVATION_SUFFIX, i)
+                i = r - self._task_offset[task]
+                beta_p = self._param(params, task + ACTIVATION_SUFFIX, i)
+                beta_v = self._param(params, task + DEACTIVATION_SUFFIX, i)
                 sides = []
                 if sigma_lower[r] > -UNBOUNDED:
                     sides.append((vel_lower[r], ramp(sigma_lower[r] - sigma[r], beta_p), beta_v, -1))

@@ -31,7 +31,8 @@ MARKER = "PWN"  # in every hostile name, so that any copy of one in the C can be
 # sequences that mean something to C: comment ends and starts, line comments with a
 # trigraph line splice, quotes, backslashes, trigraphs, preprocessor and printf directives.
 HOSTILE_JOINTS = {
-    "yaw": f'{MARKER}0 */ }}; __attribute__((constructor)) static void pwn(void){{ system("touch PWNED"); }} static const stage_t x[] = {{ /*',
+    "yaw": f'{MARKER}0 */ }}; __attribute__((constructor)) static void pwn(void){{ system("touch PWNED"); }} '
+    "static const stage_t x[] = { /*",
     "pitch": f'{MARKER}1 // ??/ line splice \\ "); system("touch PWNED"); printf("',
     "skew": f"{MARKER}2 ??= define ??( ??) ??' ??< ??> ??! ??- %n %s #include <stdlib.h>",
     "extend": f'{MARKER}3 /* " \\" \\\\ */ */',
@@ -88,6 +89,7 @@ def hostile_urdf(folder: Path, joints: dict[str, str], frame: str) -> Path:
 def hostile_spec(folder: Path, strategy: str) -> Path:
     """Every task type that carries robot names: joint rows by name, a task on the hostile frame."""
     quote = json.dumps  # a JSON string is a YAML double-quoted scalar
+    pitch = quote(HOSTILE_JOINTS["pitch"])
     text = f"""taskdsl: 1
 name: hostile_{strategy}
 robot: {{urdf: hostile.urdf}}
@@ -95,7 +97,7 @@ controller: {{rate: 500 Hz, strategy: {strategy}}}
 tasks:
   - {{name: posture_range, priority: 1, type: joint_position, min: -1, max: 1, gain: 1}}
   - {{name: reach, priority: 2, type: position, frame: {quote(HOSTILE_FRAME)}, target: [0.2, 0.1, 0.5], gain: 1}}
-  - {{name: one_joint, priority: 3, type: joint_position, subspace: [{quote(HOSTILE_JOINTS["pitch"])}], target: 0.1, gain: 1}}
+  - {{name: one_joint, priority: 3, type: joint_position, subspace: [{pitch}], target: 0.1, gain: 1}}
 """
     path = folder / f"hostile_{strategy}.yaml"
     path.write_text(text)

@@ -173,7 +173,8 @@ def asan_works(tmp_path_factory):
     folder = tmp_path_factory.mktemp("asan_probe")
     probes = {
         "address": (
-            "#include <stdlib.h>\nint main(int c, char **v) { char *p = malloc(4); p[3 + c] = 1; free(p); return 0; }\n",
+            "#include <stdlib.h>\n"
+            "int main(int c, char **v) { char *p = malloc(4); p[3 + c] = 1; free(p); return 0; }\n",
             "heap-buffer-overflow",
         ),
         "leak": (

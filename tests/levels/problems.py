@@ -57,7 +57,8 @@ def linear_spec(name: str, rows: Sequence[Row], strategy: str, regularization: f
                 if b
             )
         lines.append(
-            f'  - {{name: t{k}, type: expression, expr: "{row.expression()}", priority: {row.priority}, {bounds}, gain: 1}}'
+            f'  - {{name: t{k}, type: expression, expr: "{row.expression()}", '
+            f"priority: {row.priority}, {bounds}, gain: 1}}}}"
         )
     return loads_spec("\n".join(lines) + "\n" + extra, f"<{name}>")
 

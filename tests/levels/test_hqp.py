@@ -19,7 +19,8 @@ import math
 import numpy as np
 import pytest
 
-from taskdsl.runtime.reference_hqp import HqpReference, lexicographic_costs, lexicographic_solve, problem_data
+from taskdsl.levels import evaluate_problem
+from taskdsl.runtime.reference_hqp import HqpReference, lexicographic_costs, lexicographic_solve
 from tests.conftest import SPECS
 from tests.levels.problems import Row, at_rest, linear_spec
 
@@ -114,7 +115,7 @@ def random_rows(rng: np.random.Generator, n_levels: int) -> list[Row]:
 
 
 def level_costs(hierarchy, data, qdot):
-    return lexicographic_costs(hierarchy, data["A"], data["lower"], data["upper"], qdot)
+    return lexicographic_costs(hierarchy, data.A, data.vel_lower, data.vel_upper, qdot)
 
 
 def assert_lexicographically_optimal(achieved, optimal, regularization: float, what: str) -> None:
@@ -169,8 +170,8 @@ def test_random_hierarchies_are_lexicographically_optimal(seed, regime, compiled
         controller.qdot_prev = np.zeros(7)
         result = controller.step(q, q_v, params)
         assert result.ok, (seed, sample, result.level_status)
-        data = problem_data(hierarchy, q, q_v, np.zeros(7), params)
-        assert np.all(result.qdot_v >= data["qdot_lower"] - 1e-9) and np.all(result.qdot_v <= data["qdot_upper"] + 1e-9)
+        data = evaluate_problem(hierarchy, q, q_v, np.zeros(7), params)
+        assert np.all(result.qdot_v >= data.qdot_lower - 1e-9) and np.all(result.qdot_v <= data.qdot_upper + 1e-9)
         # Against Algorithm 1 in Python (same algorithm, another solver).
         expected = reference.solve(q, q_v, np.zeros(7), params)
         assert expected.status == 0

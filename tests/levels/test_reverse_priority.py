@@ -257,14 +257,17 @@ def test_shipped_lwr_specs_compile_and_step_with_reverse_priority(build):
 
 
 # -- spec settings -----------------------------------------------------------------------------
-SETTINGS = """taskdsl: 1
+SETTINGS = (
+    """taskdsl: 1
 name: t
 controller:
   strategy: reverse_priority
-  reverse_priority: {lambda: 0.8, damping: 0.316, threshold: 0.1, activation_buffer: 5 cm, joint_buffer: 5 deg/s, blend: false}
+  reverse_priority: {lambda: 0.8, damping: 0.316, threshold: 0.1, """
+    """activation_buffer: 5 cm, joint_buffer: 5 deg/s, blend: false}
 tasks:
   - {name: a, type: joint_position, target: 0}
 """
+)
 
 
 def test_settings_load_dump_and_become_parameters(build, tmp_path):

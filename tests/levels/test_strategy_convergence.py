@@ -82,13 +82,14 @@ LIMITS = {
 
 def reach_spec(strategy: str, arm_name: str, limits: str) -> object:
     arm = ARMS[arm_name]
+    aim = "[0, 0, 0]" if arm.subspace.count(",") == 2 else "[0, 0]"
     text = f"""taskdsl: 1
 name: converge_{strategy}_{arm_name}_{limits}
 robot: {arm.robot}
 controller: {{rate: 500 Hz, stiffness: 200 Nm/rad, regularization: 0.01, strategy: {strategy}}}
 limits: {LIMITS[limits]}
 tasks:
-  - {{name: reach, priority: 1, type: position, frame: {arm.frame}, subspace: {arm.subspace}, target: [0, 0{", 0" if arm.subspace.count(",") == 2 else ""}], gain: 3}}
+  - {{name: reach, priority: 1, type: position, frame: {arm.frame}, subspace: {arm.subspace}, target: {aim}, gain: 3}}
   - {{name: posture, priority: 2, type: joint_position, target: 0, gain: 0.3}}
 """
     return loads_spec(text, f"<{arm_name}-{limits}>")
@@ -186,7 +187,8 @@ tasks:
 """
     with pytest.raises(
         SpecError,
-        match=r"wide_buffer\.yaml:7:\d+: reverse_priority joint_buffer 0\.1 rad/s is not below the acceleration step a_max T = 0\.02094 rad/s of joint 0",
+        match=r"wide_buffer\.yaml:7:\d+: reverse_priority joint_buffer 0\.1 rad/s is not below the acceleration step "
+        r"a_max T = 0\.02094 rad/s of joint 0",
     ):
         pipeline.validate(loads_spec(text, "wide_buffer.yaml"))
     accepted = loads_spec(text.replace("0.1 rad/s", "0.01 rad/s"), "narrow_buffer.yaml")

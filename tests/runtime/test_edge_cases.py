@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from taskdsl.levels import RHO_MIN
+from taskdsl.levels import RHO_MIN, evaluate_problem
 from taskdsl.spec import ControllerSpec, LimitsSpec, Spec, TaskSpec
 from tests.conftest import SPECS
 
@@ -184,8 +184,7 @@ def test_rho_below_the_minimum_runs_as_rho_min(runtime_rho, compiled):
     q = np.radians([44, -31, 34, 49, 78, 71, -105])
     start(controller, q)
     controller.set_parameter("controller.regularization", runtime_rho)
-    out = hierarchy.problem(q, q, np.zeros(7), controller.params)
-    assert float(out[8]) == RHO_MIN
+    assert evaluate_problem(hierarchy, q, q, np.zeros(7), controller.params).rho == RHO_MIN
     assert_defined(controller.step(q, q))
 
 
@@ -308,7 +307,7 @@ ABSURD = {
 @pytest.mark.parametrize("case", sorted(ABSURD))
 def test_absurd_finite_numbers_give_a_visible_status(case, compiled):
     controller, _ = compiled(spec(f"absurd_{case.replace('-', '_')}", ABSURD[case]))
-    for result in rollout(controller, Q_TABLE3, 20, statuses=(0, -2, 1)):
+    for _result in rollout(controller, Q_TABLE3, 20, statuses=(0, -2, 1)):
         pass
 
 

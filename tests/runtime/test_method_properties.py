@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from taskdsl.levels import evaluate_problem
 from taskdsl.spec import ControllerSpec, LimitsSpec, Spec, TaskSpec
 from tests.conftest import SPECS
 
@@ -54,8 +55,7 @@ def test_lower_levels_keep_the_slacks_of_higher_levels(spec, compiled):
         if result.status != 0:
             continue
         checked += 1
-        out = hierarchy.problem(q, q_v, qdot_prev, controller.params)
-        A = np.array(out[0])
+        A = evaluate_problem(hierarchy, q, q_v, qdot_prev, controller.params).A
         achieved = A @ result.qdot_v
         violation = achieved - np.clip(achieved, result.velocity_lower, result.velocity_upper)
         # The final command violates every row by at most that row's optimal slack, up to
