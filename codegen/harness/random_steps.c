@@ -5,7 +5,9 @@
  *
  * Built from a compiled output folder with the sources of its manifest's example_build
  * (this file in place of example_main.c) and
- *     -DTD_PREFIX=<prefix> -DTD_HEADER='"<prefix>.h"' -DTD_N=<joints> -DTD_NP=<parameters>
+ *     -DTD_PREFIX=<prefix> -DTD_PREFIX_UPPER=<PREFIX> -DTD_HEADER='"<prefix>.h"' -DTD_N=<joints> -DTD_NP=<parameters>
+ * (the status codes come from the header's <PREFIX>_STATUS_CODES list, so the harness knows
+ * every code the step can return).
  *
  * Usage: random_steps STEPS SEED [DUMP]
  *   DUMP  optional file: the inputs (q, q_v, qdot_prev, p as float64) of the step before the
@@ -20,12 +22,14 @@
  *     zero / negative stiffness and limits.
  * The workspace is destroyed and created again every STEPS / 4 steps (leaks would add up).
  * Each step's qdot_v must be finite (counted as nonfinite_qdot), lie within the returned
- * joint bounds (1e-9) when the status is 0 or k > 0, and be zero with status -1 (these two
- * counted as violations). Joint bounds that come back crossed (lower > upper) after a
- * hostile step (negative runtime limits) are counted apart as crossed_bounds; on any other
- * step they are a violation.
- * Prints one JSON line (step count, status histogram, the counts above); exits 1 if there
- * were violations.
+ * joint bounds (1e-9) whatever the status but NONFINITE_INPUT and NULL_ARGUMENT, be zero
+ * with NONFINITE_INPUT (these two counted as violations), and the step's return value must
+ * be out.status and one of the header's codes or k > 0 (else a violation). Joint bounds that
+ * come back crossed (lower > upper) are expected with INVALID_LIMITS (qdot_v is then 0);
+ * after another hostile step (negative runtime limits) they are counted apart as
+ * crossed_bounds; on any other step they are a violation.
+ * Prints one JSON line (step count, the histogram of every status by name, the counts
+ * above); exits 1 if there were violations.
  */
 #include <math.h>
 #include <stdint.h>
@@ -38,6 +42,30 @@
 #define TD_CAT_(a, b) a##b
 #define TD_CAT(a, b) TD_CAT_(a, b)
 #define TD_FN(name) TD_CAT(TD_PREFIX, name)
+/* A status code of the header by name: TD_STATUS(OK) is <PREFIX>_OK. */
+#define TD_STATUS(name) TD_CAT(TD_PREFIX_UPPER, TD_CAT(_, name))
+
+/* Every status code of the header, with its count. */
+#define TD_STATUS_ENTRY(name, value) {#name, value, 0},
+static struct { const char *name; int value; long count; } statuses[] = {
+    TD_CAT(TD_PREFIX_UPPER, _STATUS_CODES)(TD_STATUS_ENTRY)
+};
+#define TD_NSTATUS ((long)(sizeof(statuses) / sizeof(statuses[0])))
+
+static long count_of(int value) {
+    long i;
+    for (i = 0; i < TD_NSTATUS; i++) if (statuses[i].value == value) return statuses[i].count;
+    return 0;
+}
+
+/* Counts one step's status; 0 if it is none of the header's codes (nor k > 0). */
+static int count_status(int status, long *level_failed) {
+    long i;
+    if (status > 0) { (*level_failed)++; return 1; }
+    for (i = 0; i < TD_NSTATUS; i++)
+        if (statuses[i].value == status) { statuses[i].count++; return 1; }
+    return 0;
+}
 
 static uint64_t rng_state = 88172645463325252ULL;
 
@@ -66,7 +94,7 @@ static double hostile_value(void) {
 }
 
 int main(int argc, char **argv) {
-    long steps, k, j, violations = 0, crossed = 0, nonfinite = 0, counts[4] = {0, 0, 0, 0};  /* status 0, -1, -2, k > 0 */
+    long steps, k, j, i, violations = 0, crossed = 0, nonfinite = 0, level_failed = 0;
     double q[TD_N], q_v[TD_N], qdot_prev[TD_N], p[TD_NP], defaults[TD_NP];
     double last[3 * TD_N + TD_NP], current[3 * TD_N + TD_NP];  /* inputs of the previous and this step */
     long before;
@@ -126,24 +154,30 @@ int main(int argc, char **argv) {
         memcpy(current + 3 * TD_N, p, sizeof(p));
         before = violations;
         status = TD_FN(_step)(ws, q, q_v, qdot_prev, p, &out);
-        counts[status == 0 ? 0 : status == -1 ? 1 : status == -2 ? 2 : 3]++;
+        if (!count_status(status, &level_failed)) {
+            if (violations < 5) fprintf(stderr, "step %ld: unknown status %d\n", k, status);
+            violations++;
+        }
         if (status != out.status) violations++;
         for (j = 0; j < TD_N; j++) {
             double v = out.qdot_v[j];
             const char *what = NULL;
+            const int bounded = status != TD_STATUS(NONFINITE_INPUT) && status != TD_STATUS(NULL_ARGUMENT);
             if (!isfinite(v)) {
                 if (nonfinite < 3)
                     fprintf(stderr, "step %ld (kind %ld, hostile %ld): non-finite qdot_v with status %d\n", k, kind, hostile, status);
                 nonfinite++;  /* finite but huge inputs once gave NaN with status 0 (fixed; counted apart) */
                 break;
             }
-            else if (status == -1 && v != 0.0) what = "status -1 with a non-zero qdot_v";
-            else if (status >= 0 && out.qdot_lower[j] > out.qdot_upper[j] && kind >= 9) {
+            else if (status == TD_STATUS(NONFINITE_INPUT) && v != 0.0) what = "status NONFINITE_INPUT with a non-zero qdot_v";
+            else if (status == TD_STATUS(INVALID_LIMITS) && out.qdot_lower[j] > out.qdot_upper[j]) {
+                if (v != 0.0) what = "INVALID_LIMITS with crossed bounds and a non-zero qdot_v";
+            } else if (bounded && out.qdot_lower[j] > out.qdot_upper[j] && kind >= 9) {
                 crossed++;  /* negative runtime limits once crossed the bounds (fixed; counted apart) */
                 break;
-            } else if (status >= 0 && out.qdot_lower[j] > out.qdot_upper[j])
+            } else if (bounded && out.qdot_lower[j] > out.qdot_upper[j])
                 what = "crossed joint bounds";
-            else if (status >= 0 && (v < out.qdot_lower[j] - 1e-9 || v > out.qdot_upper[j] + 1e-9))
+            else if (bounded && (v < out.qdot_lower[j] - 1e-9 || v > out.qdot_upper[j] + 1e-9))
                 what = "qdot_v outside the joint bounds";
             if (what) {
                 if (violations < 5)
@@ -174,8 +208,11 @@ int main(int argc, char **argv) {
         }
     }
     TD_FN(_destroy)(ws);
-    printf("{\"steps\": %ld, \"ok\": %ld, \"nonfinite_input\": %ld, \"nonfinite_data\": %ld, \"level_failed\": %ld, "
-           "\"crossed_bounds\": %ld, \"nonfinite_qdot\": %ld, \"violations\": %ld}\n", steps, counts[0], counts[1], counts[2],
-           counts[3], crossed, nonfinite, violations);
+    printf("{\"steps\": %ld, \"statuses\": {", steps);
+    for (i = 0; i < TD_NSTATUS; i++) printf("\"%s\": %ld, ", statuses[i].name, statuses[i].count);
+    printf("\"LEVEL_FAILED\": %ld}, \"ok\": %ld, \"nonfinite_input\": %ld, \"nonfinite_data\": %ld, \"level_failed\": %ld, "
+           "\"crossed_bounds\": %ld, \"nonfinite_qdot\": %ld, \"violations\": %ld}\n", level_failed,
+           count_of(TD_STATUS(OK)), count_of(TD_STATUS(NONFINITE_INPUT)), count_of(TD_STATUS(NONFINITE_TASK_DATA)),
+           level_failed, crossed, nonfinite, violations);
     return violations ? 1 : 0;
 }

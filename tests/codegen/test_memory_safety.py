@@ -141,6 +141,7 @@ def build_harness(folder: Path, exe: Path, flags: list[str], scratch: Path) -> P
         "-o",
         str(exe),
         f"-DTD_PREFIX={prefix}",
+        f"-DTD_PREFIX_UPPER={prefix.upper()}",
         f'-DTD_HEADER="{prefix}.h"',
         f"-DTD_N={manifest['n']}",
         f"-DTD_NP={manifest['parameter_count']}",
@@ -165,6 +166,9 @@ def check_report(data: dict, steps: int) -> None:
     assert data["violations"] == 0, data
     assert data["nonfinite_qdot"] == 0 and data["crossed_bounds"] == 0, data  # the two former bugs
     assert data["ok"] > 0 and data["nonfinite_input"] > 0, data  # both the solve and the -1 path ran
+    # Every step's status is one of the header's codes (counted by name) or a failed level.
+    assert sum(data["statuses"].values()) == steps, data
+    assert data["statuses"]["OK"] == data["ok"] and data["statuses"]["LEVEL_FAILED"] == data["level_failed"], data
 
 
 @pytest.fixture(scope="module")

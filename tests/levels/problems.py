@@ -58,7 +58,7 @@ def linear_spec(name: str, rows: Sequence[Row], strategy: str, regularization: f
             )
         lines.append(
             f'  - {{name: t{k}, type: expression, expr: "{row.expression()}", '
-            f"priority: {row.priority}, {bounds}, gain: 1}}}}"
+            f"priority: {row.priority}, {bounds}, gain: 1}}"
         )
     return loads_spec("\n".join(lines) + "\n" + extra, f"<{name}>")
 
