@@ -309,8 +309,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "output_fields": output_fields,
         "steps": 1000,
         "build_command": build_command(prefix, "example"),
-        # -- strategy-specific context (strategies' templates read these; add keys here) --
-        # name -> offset of every runtime parameter block in p (reverse_priority: its buffers).
+        # name -> offset of every runtime parameter block in p (the guard's limits and stiffness).
         "parameter_offsets": offsets,
         # Offsets in p of the diagonal entries of every task's gain matrix (the guard checks >= 0).
         "gain_diagonal": [
@@ -320,6 +319,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
             for i in range(t.dim)
         ],
     }
+    # The strategy's own data for its template (Strategy.context), beside the common keys.
     own = hierarchy.strategy.context(hierarchy)
     clash = sorted(set(own) & set(context))
     if clash:
