@@ -22,7 +22,7 @@ import numpy as np
 
 from taskdsl import __version__
 from taskdsl.levels import PROBLEM_INPUTS, PROBLEM_OUTPUTS, SHIFT_TOL, Hierarchy
-from taskdsl.levels.hierarchy import PROBLEM_OUTPUT_SHAPES
+from taskdsl.levels.hierarchy import INITIAL_INPUTS, INITIAL_OUTPUTS, PROBLEM_OUTPUT_SHAPES
 from taskdsl.outdir import GENERATED
 from taskdsl.resources import codegen_dir
 
@@ -304,6 +304,8 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "sz_w_initial": initial.sz_w(),
         "q0": _c_list(np.zeros(hierarchy.n)),
         "problem_inputs": PROBLEM_INPUTS,
+        "initial_inputs": INITIAL_INPUTS,
+        "initial_outputs": INITIAL_OUTPUTS,
         "problem_outputs": PROBLEM_OUTPUTS,
         "problem_output_fields": problem_output_fields,
         "output_fields": output_fields,

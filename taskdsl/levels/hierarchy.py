@@ -40,6 +40,9 @@ SHIFT_TOL = 2e-9
 DEFAULT_ACCELERATION = 100.0
 
 PROBLEM_INPUTS = ("q", "q_v", "qdot_prev", "p")
+#: The ``initial`` function: (q0, p) -> p with the ``target: initial`` entries filled in.
+INITIAL_INPUTS = ("q0", "p")
+INITIAL_OUTPUTS = ("p_initial",)
 
 
 class ProblemData(NamedTuple):
@@ -251,7 +254,7 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         symbol = ca.vec(parameters.symbol(parameter.name))
         blocks.append(ca.vec(replacements[parameter.name]) if parameter.name in replacements else symbol)
     filled = ca.substitute(ca.vertcat(*blocks), ca.vertcat(q, q_v), ca.vertcat(q0, q0)) if blocks else p
-    initial = ca.Function("initial", [q0, p], [ca.densify(filled)], ["q0", "p"], ["p_initial"])
+    initial = ca.Function("initial", [q0, p], [ca.densify(filled)], list(INITIAL_INPUTS), list(INITIAL_OUTPUTS))
 
     return Hierarchy(
         spec.name,

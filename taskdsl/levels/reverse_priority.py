@@ -190,14 +190,15 @@ STAGE_CODES = {JOINT: 0, RANGE: 1, EQUALITY: 2}
 def context(hierarchy) -> dict[str, Any]:
     """The template's stage table (from :func:`stages`), its row list and parameter offsets.
 
-    ``rp_stages``: per stage (highest priority first) its kind code, level, first entry in
-    ``rp_stage_rows``, row count, offsets in p of its activation (-1: none) and deactivation
-    buffer (-1: none), and a comment naming it by indices (names reach C only as strings).
+    ``rp_stages``: per stage (highest priority first, the fields of the C ``stage_t``) its
+    ``kind`` code, ``level``, ``first`` entry in ``rp_stage_rows``, row ``count``, the offsets
+    in p of its activation (``beta_p``) and deactivation (``beta_v``) buffer (-1: none), and a
+    ``comment`` naming it by indices (names reach C only as strings).
     """
     offsets = {p.name: p.offset for p in hierarchy.parameters.parameters}
     task_index = {task.name: i for i, task in enumerate(hierarchy.tasks)}
     rows: list[int] = []
-    table = []
+    table: list[dict[str, Any]] = []
     for stage in stages(hierarchy):
         if stage.kind == JOINT:
             j = stage.rows[0]
@@ -213,7 +214,17 @@ def context(hierarchy) -> dict[str, Any]:
                 {task_index[t.name] for t in hierarchy.tasks for r in stage.rows if t.offset <= r < t.offset + t.dim}
             )
             beta_p, beta_v, comment = -1, -1, f"tasks {', '.join(map(str, members))} (equality)"
-        table.append((STAGE_CODES[stage.kind], stage.level, len(rows), len(stage.rows), beta_p, beta_v, comment))
+        table.append(
+            {
+                "kind": STAGE_CODES[stage.kind],
+                "level": stage.level,
+                "first": len(rows),
+                "count": len(stage.rows),
+                "beta_p": beta_p,
+                "beta_v": beta_v,
+                "comment": comment,
+            }
+        )
         rows += stage.rows
     equality_sizes = [len(stage.rows) for stage in stages(hierarchy) if stage.kind == EQUALITY]
     return {

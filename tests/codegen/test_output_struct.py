@@ -20,6 +20,7 @@ import pytest
 from taskdsl import pipeline
 from taskdsl.codegen.build import compiler
 from taskdsl.codegen.emit import OUTPUT_FIELDS, STATUS_CODES
+from taskdsl.levels import PROBLEM_OUTPUT_INDEX
 from taskdsl.runtime.controller import OutputLayout, _output_struct
 from taskdsl.spec.load import loads_spec
 from tests.conftest import SPECS
@@ -112,3 +113,17 @@ def test_status_codes_come_from_the_one_table(tmp_path):
         **{str(value): meaning for _, value, meaning in STATUS_CODES},
         "k>0": "QP of level k failed",
     }
+
+
+def test_generated_c_addresses_the_problem_function_by_the_python_names(tmp_path):
+    """The C's PROBLEM_OUT_<NAME> indices are the outputs' positions in the CasADi function."""
+    spec = loads_spec(ONE_ROW, "<t>")
+    controller = pipeline.compile(spec, tmp_path / "out")
+    source = (tmp_path / "out" / f"{controller.manifest['prefix']}.c").read_text()
+    enum = dict(re.findall(r"PROBLEM_OUT_(\w+) = (\d+)", source))
+    assert {name.lower(): int(i) for name, i in enum.items()} == {n.lower(): i for n, i in PROBLEM_OUTPUT_INDEX.items()}
+    robot, kinematics = pipeline.bind(spec)
+    problem = pipeline.lower(spec, robot, kinematics).problem
+    assert [problem.name_out(i) for i in range(problem.n_out())] == list(PROBLEM_OUTPUT_INDEX)
+    # Every result pointer is set by name, none by a number.
+    assert re.search(r"(res|arg)\[\d+\] =", source) is None
