@@ -299,7 +299,8 @@ def _delete_previous(old: Path, kind: str, report: Callable[[str], None]) -> Non
     failures = _delete_marked(old)
     if failures:
         report(
-            f"warning: the new output is in place, but part of the previous one could not be deleted and is left in {old}: {failures[0]}"
+            "warning: the new output is in place, but part of the previous one could not be deleted "
+            f"and is left in {old}: {failures[0]}"
         )
 
 

@@ -161,7 +161,10 @@ def damage(entry: Path) -> str | None:
         found = _files(entry)
         if set(found) != set(recorded):
             extra, missing = sorted(set(found) - set(recorded)), sorted(set(recorded) - set(found))
-            return f"its files differ from {MANIFEST} (missing: {', '.join(missing) or 'none'}; unexpected: {', '.join(extra) or 'none'})"
+            return (
+                f"its files differ from {MANIFEST} "
+                f"(missing: {', '.join(missing) or 'none'}; unexpected: {', '.join(extra) or 'none'})"
+            )
         for name, path in found.items():
             if _fingerprint(path) != recorded[name]:
                 return f"{name} changed after it was built"

@@ -72,7 +72,8 @@ BIND_ERRORS = [
     (
         (
             "{name: posture, priority: 4, type: joint_position, target: 0, gain: 0.3}",
-            "{name: posture, priority: 4, type: expression, expr: 'position(tool).z - posit(link4).z', min: 0.1, gain: 0.3}",
+            "{name: posture, priority: 4, type: expression, "
+            "expr: 'position(tool).z - posit(link4).z', min: 0.1, gain: 0.3}",
         ),
         "expr:",
         "unknown function 'posit'",

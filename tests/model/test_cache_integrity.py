@@ -29,7 +29,6 @@ import pytest
 from taskdsl import resources
 from taskdsl.errors import ToolchainError
 from taskdsl.model import Robot, bridge
-from tests.model.private_cache import private_cache  # noqa: F401  (fixture)
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -19,7 +19,6 @@ from taskdsl.errors import Location, SpecError, ToolchainError
 from taskdsl.model import bridge, load_robot
 from taskdsl.model.robot import MAX_JOINTS, MAX_LINKS, MAX_URDF_BYTES
 from taskdsl.spec.types import RobotSpec
-from tests.model.private_cache import private_cache  # noqa: F401  (fixture)
 
 LOC = Location("specs/x.yaml", 3, 8)
 CHILD_TIMEOUT = 120  # s; the mesh child takes a few seconds (imports MuJoCo)
@@ -30,13 +29,15 @@ def chain_urdf(joints: int, fixed_links: int = 0, mesh: str | None = None) -> st
     visual = f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>' if mesh else ""
     parts = [
         f'<robot name="chain{joints}">',
-        '<mujoco><compiler discardvisual="false" fusestatic="false" balanceinertia="false" strippath="false"/></mujoco>',
+        '<mujoco><compiler discardvisual="false" fusestatic="false" balanceinertia="false" strippath="false"/>'
+        "</mujoco>",
         '<link name="l0"/>',
     ]
     for i in range(1, joints + 1):
         parts.append(
             f'<link name="l{i}"><inertial><mass value="1"/><origin xyz="0 0 0.05"/>'
-            f'<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>{visual if i == 1 else ""}</link>'
+            '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+            f"{visual if i == 1 else ''}</link>"
         )
         parts.append(
             f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
@@ -45,7 +46,8 @@ def chain_urdf(joints: int, fixed_links: int = 0, mesh: str | None = None) -> st
         )
     for k in range(fixed_links):
         parts.append(
-            f'<link name="f{k}"/><joint name="fj{k}" type="fixed"><parent link="l{joints}"/><child link="f{k}"/></joint>'
+            f'<link name="f{k}"/><joint name="fj{k}" type="fixed">'
+            f'<parent link="l{joints}"/><child link="f{k}"/></joint>'
         )
     parts.append("</robot>")
     return "\n".join(parts)
@@ -68,8 +70,8 @@ def test_too_many_joints_are_refused_before_pinocchio(tmp_path: Path) -> None:
     message = str(info.value)
     assert message.startswith("specs/x.yaml:3:8: robot file ")
     assert (
-        f"has 501 links and 500 movable joints; taskdsl accepts at most {MAX_LINKS} links and {MAX_JOINTS} movable joints"
-        in message
+        "has 501 links and 500 movable joints; "
+        f"taskdsl accepts at most {MAX_LINKS} links and {MAX_JOINTS} movable joints" in message
     )
 
 

@@ -48,16 +48,14 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
 
 from taskdsl import pipeline
 from taskdsl.errors import SpecError
 from taskdsl.levels import RHO_MIN
 from taskdsl.spec import ControllerSpec, LimitsSpec, RobotSpec, Spec, TaskSpec
 from taskdsl.spec.check import check_spec
-
-hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, example, given, settings  # noqa: E402
-from hypothesis import strategies as st
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE_LINK = ROOT / "tests" / "model" / "fixtures" / "three_link.urdf"

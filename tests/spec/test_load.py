@@ -143,7 +143,10 @@ def test_urdf_robot_relative_to_the_spec_file(tmp_path):
 
 
 def test_expression_task_keeps_its_formula():
-    text = 'taskdsl: 1\nname: t\ntasks:\n  - {name: h, type: expression, expr: "position(tool).z - position(link4).z", min: 0.1}\n'
+    text = (
+        "taskdsl: 1\nname: t\ntasks:\n"
+        '  - {name: h, type: expression, expr: "position(tool).z - position(link4).z", min: 0.1}\n'
+    )
     task = loads_spec(text).tasks[0]
     assert task.expr == "position(tool).z - position(link4).z" and task.min == (0.1,)
 

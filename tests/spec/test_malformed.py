@@ -29,7 +29,10 @@ CASES = [
     Case("yaml_tab", "taskdsl: 1\n\tname: t\n", "2:1", "YAML syntax error: found"),
     Case(
         "gain_above_rate",
-        "taskdsl: 1\nname: t\ncontroller: {rate: 100 Hz}\ntasks:\n  - {name: a, type: joint_position, target: 0, gain: 500}\n",
+        (
+            "taskdsl: 1\nname: t\ncontroller: {rate: 100 Hz}\ntasks:\n"
+            "  - {name: a, type: joint_position, target: 0, gain: 500}\n"
+        ),
         "5:54",
         "(500 1/s) is too high for the control rate 100 Hz",
     ),
@@ -78,7 +81,10 @@ CASES = [
     ),
     Case(
         "duplicate_task",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\n  - {name: a, type: joint_torque, target: 0}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\n"
+            "  - {name: a, type: joint_torque, target: 0}\n"
+        ),
         "5:12",
         "duplicate task name 'a' (first defined at line 4)",
     ),
@@ -102,7 +108,10 @@ CASES = [
     ),
     Case(
         "non_orthonormal",
-        "taskdsl: 1\nname: t\ntasks:\n  - name: a\n    type: position\n    frame: tool\n    subspace: [[1, 0, 0], [0.5, 0.5, 0]]\n    target: 0\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - name: a\n    type: position\n    frame: tool\n"
+            "    subspace: [[1, 0, 0], [0.5, 0.5, 0]]\n    target: 0\n"
+        ),
         "7:15",
         "not orthonormal",
     ),
@@ -120,7 +129,10 @@ CASES = [
     ),
     Case(
         "target_size_subspace",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: position, frame: tool, subspace: [y, z], target: [1, 2, 3, 4]}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n"
+            "  - {name: a, type: position, frame: tool, subspace: [y, z], target: [1, 2, 3, 4]}\n"
+        ),
         "4:70",
         "expected 3 values (x, y, z), 2 (y, z) or 1, got 4",
     ),
@@ -222,7 +234,10 @@ CASES = [
     ),
     Case(
         "missing_urdf",
-        "taskdsl: 1\nname: t\nrobot: {urdf: no_such_robot.urdf}\ntasks:\n  - {name: a, type: joint_position, target: 0}\n",
+        (
+            "taskdsl: 1\nname: t\nrobot: {urdf: no_such_robot.urdf}\ntasks:\n"
+            "  - {name: a, type: joint_position, target: 0}\n"
+        ),
         "3:15",
         "robot file 'no_such_robot.urdf' not found",
     ),
@@ -258,7 +273,10 @@ CASES = [
     ),
     Case(
         "limits_position_order",
-        "taskdsl: 1\nname: t\nlimits:\n  position: [120 deg, -120 deg]\ntasks:\n  - {name: a, type: joint_position, target: 0}\n",
+        (
+            "taskdsl: 1\nname: t\nlimits:\n  position: [120 deg, -120 deg]\ntasks:\n"
+            "  - {name: a, type: joint_position, target: 0}\n"
+        ),
         "4:13",
         "lower position limit (2.0944) > upper position limit (-2.0944)",
     ),
@@ -282,7 +300,10 @@ CASES = [
     ),
     Case(
         "string_instead_of_number",
-        "taskdsl: 1\nname: t\ncontroller: {regularization: small}\ntasks:\n  - {name: a, type: joint_position, target: 0}\n",
+        (
+            "taskdsl: 1\nname: t\ncontroller: {regularization: small}\ntasks:\n"
+            "  - {name: a, type: joint_position, target: 0}\n"
+        ),
         "3:30",
         "cannot read 'small' as a number",
     ),
@@ -306,19 +327,28 @@ CASES = [
     ),
     Case(
         "scene_unknown_obstacle",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  obstacles:\n    - {name: w, type: wall}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  obstacles:\n"
+            "    - {name: w, type: wall}\n"
+        ),
         "7:23",
         "unknown obstacle type 'wall'; allowed: box, plane",
     ),
     Case(
         "scene_box_size",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  obstacles:\n    - {name: w, type: box, size: [0.1, 0.1]}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  obstacles:\n"
+            "    - {name: w, type: box, size: [0.1, 0.1]}\n"
+        ),
         "7:34",
         "expected 3 values, got 2",
     ),
     Case(
         "scene_end_before_start",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  disturbances:\n    - {body: link7, force: [1, 0, 0], start: 3 s, end: 2 s}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  disturbances:\n"
+            "    - {body: link7, force: [1, 0, 0], start: 3 s, end: 2 s}\n"
+        ),
         "7:56",
         "end (2 s) must be after its start (3 s)",
     ),
@@ -336,26 +366,38 @@ CASES = [
     ),
     Case(
         "scene_tool_size",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  tool: {frame: tool, type: sphere, size: [0.02, 0.03]}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n"
+            "  tool: {frame: tool, type: sphere, size: [0.02, 0.03]}\n"
+        ),
         "6:43",
         "expected 1 value(s) (radius), got 2",
     ),
     Case(
         "scene_unknown_tool_key",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  tool: {frame: tool, radius: 0.02}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n"
+            "  tool: {frame: tool, radius: 0.02}\n"
+        ),
         "6:23",
         "unknown key 'radius' in scene tool",
     ),
     Case(
         "scene_disturbance_no_body",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  disturbances:\n    - {force: [1, 0, 0]}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: joint_position, target: 0}\nscene:\n  disturbances:\n"
+            "    - {force: [1, 0, 0]}\n"
+        ),
         "7:7",
         "missing the required key 'body'",
     ),
     Case("empty_tasks", "taskdsl: 1\nname: t\ntasks: []\n", "3:8", "at least one task"),
     Case(
         "subspace_mixed",
-        "taskdsl: 1\nname: t\ntasks:\n  - {name: a, type: position, frame: tool, subspace: [x, [1, 0, 0]], target: 0}\n",
+        (
+            "taskdsl: 1\nname: t\ntasks:\n"
+            "  - {name: a, type: position, frame: tool, subspace: [x, [1, 0, 0]], target: 0}\n"
+        ),
         "4:58",
         "row names (e.g. [x, z]) or a matrix",
     ),

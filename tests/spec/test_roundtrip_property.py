@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from taskdsl.spec import ControllerSpec, SceneSpec, Spec, TaskSpec, dump_spec, loads_spec
-
-hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import given, settings  # noqa: E402 - after the optional import
-from hypothesis import strategies as st
 
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 non_negative = st.floats(min_value=0, max_value=1e6, allow_nan=False)
