@@ -289,3 +289,12 @@ def test_scene_joint_dynamics_are_checked_by_validate(tmp_path: Path, scene: str
     )
     assert result.returncode == 2
     assert f"{spec}:{expected}" in result.stderr
+
+
+@pytest.mark.parametrize("name", [n for n in robot_files.NAMED_ARMS])
+def test_every_named_arm_loads_and_builds_its_scene(share: Path, name: str) -> None:
+    robot = load_robot(RobotSpec(builtin=name), ".")
+    frame = robot.frame_names[-1]
+    scene = build_scene(_scene(RobotSpec(builtin=name), frame), robot)
+    assert scene.model.nu == robot.nq
+    _tool_agrees(robot, scene, frame)
