@@ -352,7 +352,7 @@ def _load_file(
     try:
         if file_format == "urdf":
             # From the bytes checked above, not the path again (which could now name a FIFO).
-            full = pin.buildModelFromXML(data.decode("utf-8", errors="replace"))
+            full = pin.buildModelFromXML(_continuous_as_revolute(root, data))
         else:
             full = pin.buildModelFromMJCF(str(path))
     except (ValueError, RuntimeError) as exc:
@@ -367,6 +367,11 @@ def _load_file(
     if moving:
         raise SpecError(_floating_base(path, moving), loc)
     model, locked_all = _reduce(full, path, locked, mimics, spec)
+    unbounded = ~np.isfinite(model.lowerPositionLimit) | ~np.isfinite(model.upperPositionLimit)
+    if np.any(unbounded):
+        lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        lower[unbounded], upper[unbounded] = -UNLIMITED_RANGE, UNLIMITED_RANGE
+        model.lowerPositionLimit, model.upperPositionLimit = lower, upper
 
     joint_names = tuple(model.names[1:])
     unsupported = [
@@ -377,8 +382,8 @@ def _load_file(
     if unsupported or model.nq != model.nv:
         raise SpecError(
             f"robot file '{path}': only revolute and prismatic joints (with limits) can be controlled; "
-            f"unsupported: {', '.join(unsupported) or f'nq={model.nq} != nv={model.nv}'} (continuous joints are "
-            "not supported yet: lock them in robot 'locked_joints')",
+            f"unsupported: {', '.join(unsupported) or f'nq={model.nq} != nv={model.nv}'} (lock them in robot "
+            "'locked_joints')",
             loc,
         )
     if model.nq == 0:
@@ -426,6 +431,36 @@ def _load_file(
         package_dirs=package_dirs,
         locked_joints=locked_items,
     )
+
+
+#: Position range of a joint without one (a URDF continuous joint, an MJCF hinge without range), rad:
+#: 100 turns either way, i.e. no limit in practice. The generated controller takes only finite limits
+#: (an infinite runtime parameter is refused as NONFINITE_INPUT), so "none" is a large finite one.
+UNLIMITED_RANGE = 200.0 * np.pi
+
+
+def _continuous_as_revolute(root: ET.Element, data: bytes) -> str:
+    """The URDF text for Pinocchio with continuous joints as revolute joints of :data:`UNLIMITED_RANGE`.
+
+    Pinocchio makes a continuous joint a unit-circle joint (nq = 2, nv = 1); as a revolute joint its one
+    coordinate is the angle itself, the tangent-space coordinate, unwrapped, which is what MuJoCo's
+    hinge (the simulation's reading of the same file) measures too. A URDF continuous joint's
+    lower/upper are ignored by the format; its effort and velocity are kept.
+    """
+    continuous = [joint for joint in root.findall("joint") if joint.get("type") == "continuous"]
+    if not continuous:
+        return data.decode("utf-8", errors="replace")
+    copy = ET.fromstring(data)
+    for joint in copy.findall("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
+        limit.set("lower", repr(-UNLIMITED_RANGE))
+        limit.set("upper", repr(UNLIMITED_RANGE))
+    return ET.tostring(copy, encoding="unicode")
 
 
 def _floating_base(path: Path, joints: Sequence[str]) -> str:
@@ -515,9 +550,15 @@ def describe_robot(robot: Robot) -> list[str]:
         joint = robot.model.joints[i + 1]
         prismatic = joint.shortname().startswith("JointModelP")
         unit, speed, force = ("m", "m/s", "N") if prismatic else ("rad", "rad/s", "Nm")
+        unlimited = robot.position_upper[i] >= UNLIMITED_RANGE and robot.position_lower[i] <= -UNLIMITED_RANGE
+        kind = "prismatic" if prismatic else ("continuous" if unlimited else "revolute")
+        extent = (
+            "no position limit"
+            if unlimited
+            else f"[{robot.position_lower[i]:.4g}, {robot.position_upper[i]:.4g}] {unit}"
+        )
         lines.append(
-            f"  joint {name}: {'prismatic' if prismatic else 'revolute'}, [{robot.position_lower[i]:.4g}, "
-            f"{robot.position_upper[i]:.4g}] {unit}, velocity {robot.velocity_limit[i]:.4g} {speed}, "
+            f"  joint {name}: {kind}, {extent}, velocity {robot.velocity_limit[i]:.4g} {speed}, "
             f"torque {robot.torque_limit[i]:.4g} {force}"
         )
     lines.append("  frames: " + ", ".join(robot.frame_names))

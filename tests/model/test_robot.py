@@ -144,14 +144,27 @@ def test_invalid_urdf_structure_is_located(tmp_path: Path) -> None:
     assert "could not be loaded" in _error(urdf_spec("bad.urdf"), tmp_path)
 
 
-def test_continuous_joint_is_rejected(tmp_path: Path) -> None:
+def test_continuous_joint_has_one_coordinate_and_no_position_limit(tmp_path: Path) -> None:
+    from taskdsl.model.robot import UNLIMITED_RANGE
+
     (tmp_path / "c.urdf").write_text(
         '<robot name="c"><link name="a"/><link name="b"><inertial><mass value="1"/>'
         '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
         '<joint name="wheel" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint></robot>'
     )
-    message = _error(urdf_spec("c.urdf"), tmp_path)
-    assert "only revolute and prismatic" in message and "wheel" in message
+    robot = load_robot(urdf_spec("c.urdf"), tmp_path)
+    assert robot.nq == robot.model.nv == 1
+    assert (robot.position_lower[0], robot.position_upper[0]) == (-UNLIMITED_RANGE, UNLIMITED_RANGE)
+
+
+def test_floating_joint_is_rejected(tmp_path: Path) -> None:
+    (tmp_path / "f.urdf").write_text(
+        '<robot name="f"><link name="a"/><link name="b"><inertial><mass value="1"/>'
+        '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+        '<joint name="base" type="floating"><parent link="a"/><child link="b"/></joint></robot>'
+    )
+    message = _error(urdf_spec("f.urdf"), tmp_path)
+    assert "has a floating base (base); only fixed-base arms are supported" in message
 
 
 def test_unknown_builtin_is_located() -> None:
