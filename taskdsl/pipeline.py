@@ -26,7 +26,7 @@ from taskdsl.model import (
     robot_diagnostics,
     symbolic_kinematics,
 )
-from taskdsl.model.scene_check import scene_robot_diagnostics
+from taskdsl.model.scene_check import initial_configuration, scene_robot_diagnostics
 from taskdsl.outdir import damaged_library, read_manifest, replace_folder
 from taskdsl.runtime import Controller
 from taskdsl.spec import Spec
@@ -132,8 +132,13 @@ def lower(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) -> Hierarchy
     return lower_hierarchy(spec, robot, kinematics)
 
 
-def emit_and_build(hierarchy: Hierarchy, out_dir: Path, digest: str, solver: str, progress: Progress) -> Controller:
+def emit_and_build(
+    hierarchy: Hierarchy, out_dir: Path, digest: str, solver: str, progress: Progress, initial=None
+) -> Controller:
     """Passes 4-5: C sources rendered into a scratch folder, built, loaded, then swapped into place.
+
+    ``initial``: the joint positions the generated example starts from (the spec's
+    ``scene.initial``), or None for the middle of each joint's range.
 
     ``out_dir`` keeps its old content until the new build is complete, and is replaced only
     if it is new, empty or a previous taskdsl controller (:mod:`taskdsl.outdir`). The
@@ -148,7 +153,7 @@ def emit_and_build(hierarchy: Hierarchy, out_dir: Path, digest: str, solver: str
 
     def fill(scratch: Path) -> None:
         progress(f"emit C sources ({hierarchy.rows} task rows in {len(hierarchy.levels)} levels)")
-        emit_sources(hierarchy, scratch, digest, solver, library)
+        emit_sources(hierarchy, scratch, digest, solver, library, initial)
         progress("build the shared library")
         build_library(scratch, prefix, library)
         seal_manifest(scratch, library)
@@ -200,7 +205,9 @@ def compile(  # noqa: A001 - the product's verb
         return Controller(out_dir)
     report("lower tasks into QP levels")
     hierarchy = lower(spec, robot, kinematics)  # the spec's errors before the folder's (replace_folder checks it)
-    controller = emit_and_build(hierarchy, out_dir, digest, solver, report)
+    # The example's start: the scene's initial configuration, checked as `taskdsl sim` checks it.
+    initial = initial_configuration(spec, robot) if spec.scene is not None and spec.scene.initial is not None else None
+    controller = emit_and_build(hierarchy, out_dir, digest, solver, report, initial)
     report(f"done: {out_dir}")
     return controller
 

@@ -25,6 +25,7 @@ from taskdsl.levels import PROBLEM_INPUTS, PROBLEM_OUTPUTS, SHIFT_TOL, Hierarchy
 from taskdsl.levels.hierarchy import INITIAL_INPUTS, INITIAL_OUTPUTS, PROBLEM_OUTPUT_SHAPES
 from taskdsl.outdir import GENERATED
 from taskdsl.resources import codegen_dir
+from taskdsl.tasks.base import UNBOUNDED
 
 
 def c_prefix(name: str) -> str:
@@ -117,8 +118,47 @@ def _c_list(values) -> str:
     return ", ".join(repr(float(v)) for v in values) if values else "0"
 
 
-def build_command(prefix: str, output: str) -> str:
-    return f"cc -O3 -o {output} example_main.c {prefix}.c {prefix}_problem.c daqp/src/*.c -Idaqp/include -lm"
+def build_command(prefix: str, output: str, main: str = "example_main.c") -> str:
+    """The one-line build of a program of the output folder, for those without CMake."""
+    return f"cc -O3 -o {output} {main} {prefix}.c {prefix}_problem.c daqp/src/*.c -Idaqp/include -lm"
+
+
+def c_macro_word(name: str) -> str:
+    """A YAML path or task name as part of a C macro (upper case) or function name (lower).
+
+    Upper-cased like :func:`c_prefix` (each run of other characters one ``_``): ``reach.min``
+    -> ``REACH_MIN``. Callers make the words of one header unique with :func:`unique_words`.
+    """
+    return "_".join(re.findall(r"[0-9A-Z]+", str(name).upper())) or "X"
+
+
+def unique_words(names: list[str]) -> list[str]:
+    """:func:`c_macro_word` of each name; where two coincide (``Reach`` and ``reach``, ``a_b``
+    and ``a__b``), the second and later get ``_<index>`` (their index in ``names``)."""
+    unique: list[str] = []
+    for index, name in enumerate(names):
+        word = c_macro_word(name)
+        while word in unique:
+            word = f"{word}_{index}"
+        unique.append(word)
+    return unique
+
+
+class ExtraProgram(NamedTuple):
+    """A program of the output folder besides the example: rendered from ``template`` to
+    ``source`` (a ``.c`` file), built by the CMake file as the executable of its stem."""
+
+    template: str
+    source: str
+
+    @property
+    def name(self) -> str:
+        return self.source.removesuffix(".c")
+
+
+#: The extra programs every compile output carries (the CMake file builds each, against the
+#: static library; they are compiled as C99 with _POSIX_C_SOURCE=200809L, like the example).
+EXTRA_PROGRAMS: list[ExtraProgram] = []
 
 
 #: The step's status codes: (name of the header's ``<PREFIX>_<NAME>`` macro, value, meaning in
@@ -239,8 +279,44 @@ def manifest(hierarchy: Hierarchy, prefix: str, digest: str, solver: str, librar
     }
 
 
-def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, library: str) -> dict:
-    """Writes the C sources, header, example and manifest into ``folder``; returns the manifest."""
+def example_start(hierarchy: Hierarchy, start=None) -> np.ndarray:
+    """Where the example starts: ``start`` (the spec's ``scene.initial``) if given, else the
+    middle of each joint's position range (0 clipped into it where a side is unbounded)."""
+    if start is not None:
+        return np.asarray(start, dtype=float).reshape(-1)
+    defaults = {p.name: p.default.reshape(-1) for p in hierarchy.parameters.parameters}
+    lower, upper = defaults["limits.position_lower"], defaults["limits.position_upper"]
+    bounded = (np.abs(lower) < UNBOUNDED) & (np.abs(upper) < UNBOUNDED)
+    return np.where(bounded, 0.5 * (lower + upper), np.clip(0.0, lower, upper))
+
+
+def header_names(hierarchy: Hierarchy) -> dict:
+    """The header's named access: every runtime parameter's macro word, offset and shape, and
+    every task's word and the offsets of its bounds (for the target and bounds setters)."""
+    parameters = hierarchy.parameters.parameters
+    offsets = {p.name: p for p in parameters}
+    named_parameters = [
+        {"word": word, "name": p.name, "offset": p.offset, "size": p.size, "rows": p.shape[0], "cols": p.shape[1]}
+        for word, p in zip(unique_words([p.name for p in parameters]), parameters, strict=True)
+    ]
+    named_tasks = [
+        {
+            "word": word,
+            "name": t.name,
+            "offset": t.offset,
+            "dim": t.dim,
+            "min": offsets[f"{t.name}.min"].offset if f"{t.name}.min" in offsets else None,
+            "max": offsets[f"{t.name}.max"].offset if f"{t.name}.max" in offsets else None,
+        }
+        for word, t in zip(unique_words([t.name for t in hierarchy.tasks]), hierarchy.tasks, strict=True)
+    ]
+    return {"named_parameters": named_parameters, "named_tasks": named_tasks}
+
+
+def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, library: str, start=None) -> dict:
+    """Writes the C sources, header, C++ wrapper, example, CMake package and manifest into
+    ``folder``; returns the manifest. ``start``: the spec's ``scene.initial`` (where the
+    example starts), or None."""
     prefix = c_prefix(hierarchy.name)
     # Names from the spec and the robot file reach the C only through c_string (the `c_string`
     # filter of the templates); comments carry the prefix and indices, the manifest the names.
@@ -273,6 +349,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         {"name": f.name, "ctype": f.ctype, "length": alloc.get(f.size), "doc": f.doc} for f in OUTPUT_FIELDS
     ]
     offsets = {p.name: p.offset for p in hierarchy.parameters.parameters}
+    build_commands = {program.name: build_command(prefix, program.name, program.source) for program in EXTRA_PROGRAMS}
     context = {
         "stamp": stamp,
         "digest": digest,
@@ -302,7 +379,12 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "sz_res_initial": initial.sz_res(),
         "sz_iw_initial": initial.sz_iw(),
         "sz_w_initial": initial.sz_w(),
-        "q0": _c_list(np.zeros(hierarchy.n)),
+        "q0": _c_list(example_start(hierarchy, start)),
+        "q0_from_scene": start is not None,
+        "daqp_sources": sorted(path.name for path in (codegen_dir() / "third_party" / "daqp" / "src").glob("*.c")),
+        "joint_names": hierarchy.joint_names,
+        "version": __version__,
+        "extra_programs": EXTRA_PROGRAMS,
         "problem_inputs": PROBLEM_INPUTS,
         "initial_inputs": INITIAL_INPUTS,
         "initial_outputs": INITIAL_OUTPUTS,
@@ -327,6 +409,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     if clash:
         raise ValueError(f"strategy '{hierarchy.strategy.name}': its template context replaces {', '.join(clash)}")
     context.update(own)
+    context.update(header_names(hierarchy))
     environment = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(codegen_dir() / "templates")),
         undefined=jinja2.StrictUndefined,
@@ -336,9 +419,15 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     environment.filters["c_string"] = c_string
     outputs = {
         "controller.h.j2": f"{prefix}.h",
+        "controller.hpp.j2": f"{prefix}.hpp",
         hierarchy.strategy.template: f"{prefix}.c",
         "example_main.c.j2": "example_main.c",
+        **{program.template: program.source for program in EXTRA_PROGRAMS},
+        "CMakeLists.txt.j2": "CMakeLists.txt",
+        "config.cmake.in.j2": f"cmake/{prefix}Config.cmake.in",
+        "pkgconfig.pc.in.j2": f"cmake/{prefix}.pc.in",
     }
+    (folder / "cmake").mkdir()
     for template, filename in outputs.items():
         (folder / filename).write_text(environment.get_template(template).render(**context))
 
@@ -346,7 +435,13 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     data = manifest(hierarchy, prefix, digest, solver, library)
     (folder / "manifest.json").write_text(json.dumps(data, indent=2) + "\n")
     (folder / "README.txt").write_text(
-        f"{stamp}\n\nController library: {library}\nBuild the example without Python:\n    {data['example_build']}\n"
-        "daqp/ is an unmodified copy of DAQP's C sources (MIT licence).\n"
+        f"{stamp}\n\nController library: {library}\n"
+        f"Build, install and use it with CMake (find_package({prefix} CONFIG REQUIRED), target {prefix}::{prefix};\n"
+        f"or pkg-config {prefix}):\n"
+        f"    cmake -S . -B ../{prefix}-build && cmake --build ../{prefix}-build\n"
+        f"    cmake --install ../{prefix}-build --prefix DIR\n"
+        f"Build the example without CMake:\n    {data['example_build']}\n"
+        + "".join(f"Build {name} without CMake:\n    {command}\n" for name, command in build_commands.items())
+        + "daqp/ is an unmodified copy of DAQP's C sources (MIT licence).\n"
     )
     return data
