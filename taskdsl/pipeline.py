@@ -122,7 +122,8 @@ def bind(spec: Spec) -> tuple[Robot, SymbolicKinematics]:
 def check_scene(spec: Spec, robot: Robot) -> list[Diagnostic]:
     """Pass 2b (validate): what is wrong with the spec's ``scene:`` for the robot, as ``taskdsl sim`` checks it.
 
-    The controller does not read the scene, so ``compile`` skips this pass.
+    The controller does not read the scene, so ``compile`` skips this pass; it checks only
+    ``scene.initial``, where the generated example starts.
     """
     return scene_robot_diagnostics(spec, robot, spec.controller.rate) if spec.scene is not None else []
 
