@@ -84,7 +84,7 @@ def test_generation_is_deterministic(tmp_path):
     pipeline.compile(TABLE2, first)
     pipeline.compile(TABLE2, second)
     for path in first.rglob("*"):
-        if path.is_file() and path.suffix in (".c", ".h", ".json", ".txt"):
+        if path.is_file() and path.suffix in (".c", ".h", ".hpp", ".in", ".json", ".txt"):
             assert path.read_bytes() == (second / path.relative_to(first)).read_bytes(), path.name
 
 
