@@ -144,6 +144,12 @@ def unique_words(names: list[str]) -> list[str]:
     return unique
 
 
+def cmake_version(version: str) -> str:
+    """The numeric start of a version, as CMake's project(VERSION) takes it ("0.2.0.dev1" -> "0.2.0")."""
+    numbers = re.match(r"\d+(\.\d+){0,3}", version)
+    return numbers.group(0) if numbers else "0"
+
+
 class ExtraProgram(NamedTuple):
     """A program of the output folder besides the example: rendered from ``template`` to
     ``source`` (a ``.c`` file), built by the CMake file as the executable of its stem."""
@@ -383,7 +389,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "q0_from_scene": start is not None,
         "daqp_sources": sorted(path.name for path in (codegen_dir() / "third_party" / "daqp" / "src").glob("*.c")),
         "joint_names": hierarchy.joint_names,
-        "version": __version__,
+        "version": cmake_version(__version__),
         "extra_programs": EXTRA_PROGRAMS,
         "problem_inputs": PROBLEM_INPUTS,
         "initial_inputs": INITIAL_INPUTS,
