@@ -21,12 +21,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from suite.common import RESULTS, Settings, machine, single_thread_env, write_result  # noqa: E402
+from suite.common import BASELINE, RESULTS, Settings, machine, single_thread_env, write_result  # noqa: E402
 
 ORDER = (
     "prepare",
     "compiled_c",
     "compiled_c_trajectory",
+    "levels",
     "compiled_python",
     "reference",
     "daqp_hierarchical",
@@ -43,6 +44,7 @@ def _worker(name: str, settings: Settings) -> int:
 
     record = CASES[name](settings)
     record["settings"] = {"quick": settings.quick}
+    record["measured_on"] = machine()  # its load average: that of the minute the case ended in
     write_result(name, record)
     return 0
 
@@ -67,6 +69,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--no-bridge", action="store_true", help="skip the fresh-cache bridge build (about 2 minutes)")
     parser.add_argument("--no-profile", action="store_true", help="skip the callgrind profile")
+    parser.add_argument(
+        "--shared-jobs",
+        type=int,
+        metavar="N",
+        help="how many other jobs share the machine during this run (kept with the machine's name)",
+    )
+    parser.add_argument(
+        "--baseline",
+        action="store_true",
+        help="keep this run's summary as the issue 16 'before' (results/issue16_baseline.json)",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--settings", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -90,8 +103,12 @@ def main(argv: list[str] | None = None) -> int:
 
     from suite.report import render, summarize
 
-    summary = summarize(machine(), settings, durations, failed)
+    host = machine()
+    host["shared_with_other_jobs"] = args.shared_jobs
+    summary = summarize(host, settings, durations, failed)
     write_result("summary", summary)
+    if args.baseline:
+        write_result(BASELINE, summary)
     history_path = RESULTS / "history.json"
     history = json.loads(history_path.read_text()) if history_path.exists() else []
     if not args.only:  # partial runs refresh the summary but are no run of their own

@@ -30,10 +30,11 @@ from .common import (
     stats_us,
     trajectory_states,
 )
-from .harness import daqp_harness, run_timed, step_harness
+from .harness import daqp_harness, level_harness, run_levels, run_timed, step_harness
 
 C_QDOT = BUILD / "table2_qdot_c.npy"
 DAQP_PROBLEMS = BUILD / "table2_daqp_problems.bin"
+DAQP_TRAJECTORY_PROBLEMS = BUILD / "table2_daqp_trajectory_problems.bin"
 
 
 def _controller():
@@ -125,6 +126,43 @@ def case_compiled_c_trajectory(settings: Settings) -> dict:
         "td_table2_point_to_point_step from a C harness over the consecutive inputs of a simulated Table II run "
         "(each level warm-starts from its previous working set, as in use)",
     )[0]
+
+
+def _level_breakdown(exe: Path, states_file: Path, mode: str, levels: int, settings: Settings, work: Path) -> dict:
+    parts = run_levels(exe, states_file, mode, levels, settings.warmup, settings.c_passes, work)
+    total = parts.sum(axis=1)
+    evaluate = parts[:, 0]
+    return {
+        "evaluate": stats_us(evaluate),
+        "levels": [stats_us(parts[:, 1 + lv]) for lv in range(levels)],
+        "sum_of_parts": stats_us(total),
+        # per call, then the median: the share of a typical step (not a ratio of two medians)
+        "evaluate_share_median": float(np.median(evaluate / total)),
+        "evaluate_share_of_total_time": float(evaluate.sum() / total.sum()),
+    }
+
+
+def case_levels(settings: Settings) -> dict:
+    """Evaluate (kinematics, Jacobians, bounds) and each level of the Table II step timed apart, from C.
+
+    Replayed along the simulated run (warm starts, as in use) and on the random states (cold).
+    """
+    controller = _controller()
+    levels = controller.level_count
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        exe = level_harness(TABLE2_BUILD, work / "level_harness")
+        trajectory = _level_breakdown(exe, TABLE2_TRAJECTORY, "run", levels, settings, work)
+        random = _level_breakdown(exe, TABLE2_STATES, "random", levels, settings, work)
+    return {
+        "what": "<prefix>_evaluate and <prefix>_level_1..L from a C harness linked with the shipped .so, one "
+        "clock_gettime pair around each; 'trajectory': the states of a simulated run in order (each level warm-starts "
+        "from its working set of the step before), 'random': the random states (cold). The step's input checks and "
+        "output copy are not in the parts.",
+        "level_count": levels,
+        "trajectory": trajectory,
+        "random": random,
+    }
 
 
 def case_compiled_python(settings: Settings) -> dict:
@@ -297,6 +335,16 @@ def _time_daqp(settings: Settings, hierarchy, states_file: Path, data_file: Path
         "states": count,
     }
     # The same problems through the C API (daqp_quadprog per call, as daqp.solve does inside).
+    c_times, record["c_failures"] = _daqp_c(problems, break_points, n, m, data_file, settings.warmup, settings.c_passes)
+    record["c"] = stats_us(c_times)
+    return record, x_all
+
+
+def _daqp_c(
+    problems: list[tuple], break_points: np.ndarray, n: int, m: int, data_file: Path, warmup: int, passes: int
+) -> tuple[np.ndarray, int]:
+    """Per-call times (ns) and failures of DAQP's hierarchical mode from C (daqp_quadprog per call)."""
+    count = len(problems)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         with open(data_file, "wb") as f:
@@ -306,10 +354,8 @@ def _time_daqp(settings: Settings, hierarchy, states_file: Path, data_file: Path
                 for array in (H, A, bu, bl):
                     np.ascontiguousarray(array, dtype=np.float64).tofile(f)
         exe = daqp_harness(work / "daqp_hiqp_harness")
-        report, c_times, _ = run_timed(exe, data_file, settings.warmup, settings.c_passes, work, count, n)
-    record["c"] = stats_us(c_times)
-    record["c_failures"] = report["failures"]
-    return record, x_all
+        report, times, _ = run_timed(exe, data_file, warmup, passes, work, count, n)
+    return times, int(report["failures"])
 
 
 def case_daqp_hierarchical(settings: Settings) -> dict:
@@ -320,8 +366,7 @@ def case_daqp_hierarchical(settings: Settings) -> dict:
     """
     _, _, hierarchy = _hierarchy()
     record, x_all = _time_daqp(settings, hierarchy, TABLE2_STATES, DAQP_PROBLEMS)  # DAQP_PROBLEMS: for the profile case
-    with tempfile.TemporaryDirectory() as tmp:
-        record["trajectory"], _ = _time_daqp(settings, hierarchy, TABLE2_TRAJECTORY, Path(tmp) / "trajectory.bin")
+    record["trajectory"], _ = _time_daqp(settings, hierarchy, TABLE2_TRAJECTORY, DAQP_TRAJECTORY_PROBLEMS)
     record["what"] = (
         "daqp.solve(H = rho I, f = 0, A, bupper, blower, break_points) per state; the level data "
         "(kinematics, Jacobians, bounds) evaluated once per state beforehand and NOT timed. DAQP minimizes the "
@@ -419,23 +464,59 @@ def case_scaling(settings: Settings) -> dict:
                 data = work / f"states_{joints}_{levels}.bin"
                 states.save(data)
                 exe = step_harness(out, work / f"harness_{joints}_{levels}")
-                report, times, _ = run_timed(exe, data, min(settings.warmup, 500), 2, work, states.count, joints)
+                warmup = min(settings.warmup, 500)
+                report, times, _ = run_timed(exe, data, warmup, 2, work, states.count, joints)
+                # DAQP's hierarchical mode from C on the same levels of the same states (no kinematics).
+                spec = pipeline.load(spec_path)
+                hierarchy = pipeline.lower(spec, *pipeline.bind(spec))
+                problems, break_points = _daqp_problems(hierarchy, states, states.count)
+                daqp_times, daqp_failures = _daqp_c(
+                    problems, break_points, hierarchy.n, hierarchy.n + hierarchy.rows, work / "daqp.bin", warmup, 2
+                )
+                timing, daqp_timing = stats_us(times), stats_us(daqp_times)
                 rows_out.append(
                     {
                         "joints": joints,
                         "levels": levels,
                         "rows": controller.rows,
-                        "timing": stats_us(times),
+                        "timing": timing,
                         "failures": report["failures"],
+                        "daqp_hierarchical_c": daqp_timing,
+                        "daqp_failures": daqp_failures,
+                        "ratio_vs_daqp_hierarchical_c": timing["median_us"] / daqp_timing["median_us"],
                         "compile_s": compile_s,
                     }
                 )
     return {
         "what": "synthetic serial chains (alternating z/y axes, fixed tool link); level L of a spec with k levels: "
         "levels 1..k-1 from a fixed task list (tool position, tool orientation, mid-link height range, "
-        "joint range, ...), level k the posture; compiled step timed from the C harness",
+        "joint range, ...), level k the posture; compiled step timed from the C harness on random states, and "
+        "DAQP's hierarchical mode from C (daqp_quadprog) on the same levels of the same states, their data "
+        "evaluated beforehand (no kinematics); growth: the slope of log(median) over log(joints), per level count",
         "results": rows_out,
+        "growth_exponents": growth_exponents(rows_out),
     }
+
+
+def growth_exponents(rows: list[dict]) -> list[dict]:
+    """Per level count, the exponent b of time ~ joints^b (least squares on the logs), compiled and DAQP."""
+    out = []
+    for levels in sorted({r["levels"] for r in rows}):
+        same = sorted((r for r in rows if r["levels"] == levels), key=lambda r: r["joints"])
+        if len({r["joints"] for r in same}) < 2:
+            continue
+        log_joints = np.log([r["joints"] for r in same])
+        out.append(
+            {
+                "levels": levels,
+                "joints": [r["joints"] for r in same],
+                "compiled": float(np.polyfit(log_joints, np.log([r["timing"]["median_us"] for r in same]), 1)[0]),
+                "daqp_hierarchical_c": float(
+                    np.polyfit(log_joints, np.log([r["daqp_hierarchical_c"]["median_us"] for r in same]), 1)[0]
+                ),
+            }
+        )
+    return out
 
 
 # -- 6. compile time ------------------------------------------------------------------
@@ -460,14 +541,13 @@ def case_compile(settings: Settings) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(settings.compile_repeats):
             events: list[tuple[float, str]] = []
+
+            def note(message: str, events: list[tuple[float, str]] = events) -> None:
+                events.append((time.perf_counter(), message))
+
             out = Path(tmp) / f"t2_{i}"
             t0 = time.perf_counter()
-            pipeline.compile(
-                TABLE2_SPEC,
-                out,
-                force=True,
-                progress=lambda msg, events=events: events.append((time.perf_counter(), msg)),
-            )
+            pipeline.compile(TABLE2_SPEC, out, force=True, progress=note)
             end = time.perf_counter()
             runs.append({"total_s": end - t0, "phases_s": _phase_times(events, end)})
     record["cached_bridge"] = runs
@@ -546,9 +626,14 @@ def case_profile(settings: Settings) -> dict:
         return {"skipped": "valgrind is not installed (apt-get install valgrind)"}
     from .profile import callgrind_daqp, callgrind_profile
 
-    record = callgrind_profile(TABLE2_BUILD, TABLE2_STATES, steps=2000 if settings.quick else 5000)
+    steps = 2000 if settings.quick else 5000
+    record = callgrind_profile(TABLE2_BUILD, TABLE2_STATES, steps=steps)
+    # Along the run: every state of the run once, in order (a step warm-starts from the one before).
+    record["trajectory"] = callgrind_profile(TABLE2_BUILD, TABLE2_TRAJECTORY, steps=1)
     if DAQP_PROBLEMS.exists():
-        record["daqp_hierarchical"] = callgrind_daqp(DAQP_PROBLEMS, steps=2000 if settings.quick else 5000)
+        record["daqp_hierarchical"] = callgrind_daqp(DAQP_PROBLEMS, steps=steps)
+    if DAQP_TRAJECTORY_PROBLEMS.exists():
+        record["daqp_hierarchical_trajectory"] = callgrind_daqp(DAQP_TRAJECTORY_PROBLEMS, steps=1)
     return record
 
 
@@ -556,6 +641,7 @@ CASES = {
     "prepare": case_prepare,
     "compiled_c": case_compiled_c,
     "compiled_c_trajectory": case_compiled_c_trajectory,
+    "levels": case_levels,
     "compiled_python": case_compiled_python,
     "reference": case_reference,
     "daqp_hierarchical": case_daqp_hierarchical,

@@ -24,6 +24,7 @@ TABLE2_SPEC = REPO / "specs" / "table2_point_to_point.yaml"
 TABLE2_BUILD = BUILD / "table2"
 TABLE2_STATES = BUILD / "table2_states.bin"
 TABLE2_TRAJECTORY = BUILD / "table2_trajectory.bin"
+BASELINE = "issue16_baseline"  # results/issue16_baseline.json: the summary before the solver work of issue 16
 
 
 @dataclass(frozen=True)

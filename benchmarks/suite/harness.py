@@ -19,6 +19,7 @@ from .common import REPO
 
 HARNESS_DIR = REPO / "codegen" / "harness"
 DAQP_DIR = REPO / "codegen" / "third_party" / "daqp"
+LEVEL_HARNESS = Path(__file__).resolve().parent / "level_harness.c"
 WRAPPED = ("malloc", "calloc", "realloc", "free")
 
 
@@ -86,6 +87,50 @@ def step_harness(folder: Path, exe: Path, *, count_alloc: bool = False, extra_fl
     exe.parent.mkdir(parents=True, exist_ok=True)
     _run(command, exe.parent)
     return exe
+
+
+def level_harness(folder: Path, exe: Path) -> Path:
+    """Builds ``level_harness.c`` (evaluate and each level timed apart) for the controller in ``folder``."""
+    m = _manifest(folder)
+    prefix = m["prefix"]
+    command = [
+        compiler(),
+        *CFLAGS,
+        f"-DTD_PREFIX={prefix}",
+        f'-DTD_HEADER="{prefix}.h"',
+        f"-DTD_N={m['n']}",
+        f"-DTD_NP={m['parameter_count']}",
+        "-I",
+        str(folder),
+        "-I",
+        str(HARNESS_DIR),
+        str(LEVEL_HARNESS),
+        "-L",
+        str(folder),
+        f"-l:{m['library']}",
+        f"-Wl,-rpath,{folder}",
+        "-ldl",
+        "-lm",
+        "-o",
+        str(exe),
+    ]
+    exe.parent.mkdir(parents=True, exist_ok=True)
+    _run(command, exe.parent)
+    return exe
+
+
+def run_levels(exe: Path, data: Path, mode: str, levels: int, warmup: int, passes: int, work: Path) -> np.ndarray:
+    """Runs the level harness: nanoseconds per call (rows) of evaluate and each level (columns)."""
+    times = work / f"{exe.name}.{mode}.times.bin"
+    proc = subprocess.run(
+        [str(exe), str(data), mode, str(levels), str(warmup), str(passes), str(times)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"{exe.name} failed (exit {proc.returncode}): {proc.stderr[-2000:]}")
+    return np.fromfile(times, dtype=np.float64).reshape(-1, levels + 1)
 
 
 def daqp_harness(exe: Path) -> Path:

@@ -135,6 +135,18 @@ def callgrind_profile(folder: Path, states: Path, steps: int) -> dict:
         "the library flags + -g, linked from the generated sources)",
         "steps": calls,
         "instructions_per_step": round(total / calls),
+        "parts": _step_parts(inclusive, prefix, calls, total),
         "inclusive": table(inclusive, 25),
         "self": table(exclusive, 25),
     }
+
+
+def _step_parts(rows: list[tuple[int, str]], prefix: str, calls: int, total: int) -> dict:
+    """Instructions per step of ``<prefix>_evaluate`` (kinematics, Jacobians, bounds) and of each level."""
+    parts: dict[str, dict] = {}
+    pattern = re.compile(rf"^{re.escape(prefix)}_(evaluate|level_\d+)$")
+    for ir, fn in rows:
+        match = pattern.match(fn.rpartition(":")[2])
+        if match and match.group(1) not in parts:
+            parts[match.group(1)] = {"instructions_per_step": round(ir / calls), "share": round(ir / total, 4)}
+    return dict(sorted(parts.items(), key=lambda kv: (kv[0] != "evaluate", len(kv[0]), kv[0])))

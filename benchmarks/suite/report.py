@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .common import RESULTS, Settings, read_result  # noqa: E402
+from .common import BASELINE, RESULTS, Settings, read_result  # noqa: E402
 
 # Goals of issue 6. The step's goals are checked on the states of a simulated run (how a
 # controller is called: each state follows the last) and, as a stress case, on independent
@@ -21,6 +21,7 @@ GOALS = {
     "python_overhead_us": 5.0,
     "compile_s": 15.0,
 }
+SHARE = "share_trajectory"  # issue 16 goals whose figure is a fraction (shown in %)
 STEP_GOALS = ("c_median_us", "c_p99_us", "ratio_vs_daqp_hierarchical", "python_overhead_us")
 
 
@@ -44,6 +45,7 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
     mem = read_result("memory")
     scaling = read_result("scaling")
     profile = read_result("profile")
+    levels = read_result("levels")
 
     c_med, c_p99 = _get(c, "timing", "median_us"), _get(c, "timing", "p99_us")
     figures = {
@@ -63,7 +65,9 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "daqp_hier_c_median_us": _get(dq, "c", "median_us"),
         "daqp_hier_c_p99_us": _get(dq, "c", "p99_us"),
         "daqp_hier_trajectory_python_median_us": _get(dq, "trajectory", "python", "median_us"),
+        "daqp_hier_trajectory_python_p99_us": _get(dq, "trajectory", "python", "p99_us"),
         "daqp_hier_trajectory_c_median_us": _get(dq, "trajectory", "c", "median_us"),
+        "daqp_hier_trajectory_c_p99_us": _get(dq, "trajectory", "c", "p99_us"),
         "pink_median_us": _get(pink, "timing", "median_us"),
         "pink_p99_us": _get(pink, "timing", "p99_us"),
         "compile_median_s": _get(comp, "median_s"),
@@ -77,6 +81,21 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "bytes_per_step": _get(mem, "bytes_per_step"),
         "steps_counted": _get(mem, "steps_counted"),
         "instructions_per_step": _get(profile, "instructions_per_step"),
+        "instructions_per_step_trajectory": _get(profile, "trajectory", "instructions_per_step"),
+        "daqp_hier_instructions_per_solve": _get(profile, "daqp_hierarchical", "instructions_per_solve"),
+        "daqp_hier_instructions_per_solve_trajectory": _get(
+            profile, "daqp_hierarchical_trajectory", "instructions_per_solve"
+        ),
+        "evaluate_instruction_share": _get(profile, "parts", "evaluate", "share"),
+        "evaluate_instruction_share_trajectory": _get(profile, "trajectory", "parts", "evaluate", "share"),
+        "evaluate_median_us": _get(levels, "random", "evaluate", "median_us"),
+        "evaluate_p99_us": _get(levels, "random", "evaluate", "p99_us"),
+        "evaluate_trajectory_median_us": _get(levels, "trajectory", "evaluate", "median_us"),
+        "evaluate_trajectory_p99_us": _get(levels, "trajectory", "evaluate", "p99_us"),
+        "evaluate_share": _get(levels, "random", "evaluate_share_median"),
+        "evaluate_share_trajectory": _get(levels, "trajectory", "evaluate_share_median"),
+        "reference_max_abs_qdot_diff": _get(ref, "agreement_with_c", "max_abs_qdot_diff"),
+        "reference_states_compared": _get(ref, "agreement_with_c", "states"),
     }
 
     def ratio(a, b):
@@ -135,18 +154,218 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
                 "rows": r["rows"],
                 "median_us": r["timing"]["median_us"],
                 "p99_us": r["timing"]["p99_us"],
+                "daqp_median_us": _get(r, "daqp_hierarchical_c", "median_us"),
+                "daqp_p99_us": _get(r, "daqp_hierarchical_c", "p99_us"),
+                "ratio_vs_daqp_hierarchical_c": r.get("ratio_vs_daqp_hierarchical_c"),
             }
             for r in _get(scaling, "results", default=[])
         ],
+        "scaling_growth": _get(scaling, "growth_exponents", default=[]),
+        "levels": levels and {k: levels[k] for k in ("level_count", "trajectory", "random")},
+        "profile_parts": {"random": _get(profile, "parts"), "trajectory": _get(profile, "trajectory", "parts")},
+        "profile_top_trajectory": _get(profile, "trajectory", "inclusive", default=[])[:12],
+        "loads": {
+            name: _get(record, "measured_on", "load_average")
+            for name, record in (
+                ("compiled_c", c),
+                ("compiled_c_trajectory", c_trajectory),
+                ("daqp_hierarchical", dq),
+                ("levels", levels),
+                ("scaling", scaling),
+                ("profile", profile),
+                ("memory", mem),
+                ("reference", ref),
+            )
+        },
         "profile_top": _get(profile, "inclusive", default=[])[:12],
         "pink_note": _get(pink, "skipped"),
     }
+    summary["issue16"] = issue16_goals(summary)
     summary["text"] = _text(summary)
     return summary
 
 
+def issue16_goals(s: dict) -> list[dict]:
+    """Each goal of issue 16 next to this run's figure (None: not measured in the result files)."""
+    f, r = s["figures"], s["ratios"]
+    largest = max(s["scaling"], key=lambda x: (x["joints"], x["levels"]), default=None)
+    growth = max(s["scaling_growth"], key=lambda x: x["levels"], default=None)
+    share = f["evaluate_share_trajectory"]
+
+    def goal(key, label, value, op, target, case, unit="", p99=None):
+        met = None if value is None or target is None else (value <= target if op == "<=" else value >= target)
+        return {
+            "key": key,
+            "goal": label,
+            "value": value,
+            "p99": p99,
+            "unit": unit,
+            "target": None
+            if target is None
+            else (f"{op} {100 * target:g}%" if key.endswith(SHARE) else f"{op} {target:g}{unit}"),
+            "met": met,
+            "load_average": s["loads"].get(case),
+        }
+
+    return [
+        goal(
+            "ratio_vs_daqp_hierarchical_c",
+            "compiled step (kinematics included) / DAQP hierarchical from C, along a simulated run",
+            r["ratio_vs_daqp_hierarchical_c"],
+            "<=",
+            1.0,
+            "compiled_c_trajectory",
+            "x",
+        ),
+        goal(
+            "ratio_vs_daqp_hierarchical_c_random",
+            "compiled step / DAQP hierarchical from C, random states",
+            r["ratio_vs_daqp_hierarchical_c_random"],
+            "<=",
+            2.0,
+            "compiled_c",
+            "x",
+        ),
+        goal(
+            "c_trajectory_median_us",
+            "compiled step from C along the run (median, p99)",
+            f["c_trajectory_median_us"],
+            "<=",
+            None,
+            "compiled_c_trajectory",
+            " us",
+            f["c_trajectory_p99_us"],
+        ),
+        goal(
+            "daqp_hier_trajectory_c_median_us",
+            "DAQP hierarchical from C on the run's levels (median, p99)",
+            f["daqp_hier_trajectory_c_median_us"],
+            "<=",
+            None,
+            "daqp_hierarchical",
+            " us",
+            f["daqp_hier_trajectory_c_p99_us"],
+        ),
+        goal(
+            "c_median_us",
+            "compiled step from C, random states (median, p99)",
+            f["c_median_us"],
+            "<=",
+            None,
+            "compiled_c",
+            " us",
+            f["c_p99_us"],
+        ),
+        goal(
+            "daqp_hier_c_median_us",
+            "DAQP hierarchical from C, random states (median, p99)",
+            f["daqp_hier_c_median_us"],
+            "<=",
+            None,
+            "daqp_hierarchical",
+            " us",
+            f["daqp_hier_c_p99_us"],
+        ),
+        goal(
+            "scaling_ratio_largest",
+            "scaling: compiled step / DAQP hierarchical from C at "
+            + (f"{largest['joints']} joints, {largest['levels']} levels" if largest else "the largest size"),
+            largest and largest["ratio_vs_daqp_hierarchical_c"],
+            "<=",
+            1.5,
+            "scaling",
+            "x",
+        ),
+        goal(
+            "scaling_exponent",
+            "scaling: growth exponent over joints (time ~ joints^b), compiled step"
+            + (
+                f", {growth['levels']} levels, {min(growth['joints'])} to {max(growth['joints'])} joints"
+                if growth
+                else ""
+            ),
+            growth and growth["compiled"],
+            "<=",
+            None,
+            "scaling",
+        ),
+        goal(
+            "scaling_exponent_daqp",
+            "scaling: growth exponent, DAQP hierarchical from C (same sizes)",
+            growth and growth["daqp_hierarchical_c"],
+            "<=",
+            None,
+            "scaling",
+        ),
+        goal(
+            "instructions_per_step_trajectory",
+            "callgrind instructions per step along the run",
+            f["instructions_per_step_trajectory"],
+            "<=",
+            25000,
+            "profile",
+        ),
+        goal(
+            "instructions_per_step",
+            "callgrind instructions per step, random states",
+            f["instructions_per_step"],
+            "<=",
+            None,
+            "profile",
+        ),
+        goal(
+            "evaluate_share_trajectory",
+            "kinematics kernel (evaluate) share of the step along the run, time (median of per-step shares)",
+            share,
+            "<=",
+            0.30,
+            "levels",
+        ),
+        goal(
+            "evaluate_instruction_share_trajectory",
+            "kinematics kernel share of the step's instructions along the run (callgrind)",
+            f["evaluate_instruction_share_trajectory"],
+            "<=",
+            0.30,
+            "profile",
+        ),
+        goal(
+            "allocations_in_loop",
+            "allocations per step (malloc-counting build)",
+            f["allocations_in_loop"],
+            "<=",
+            0,
+            "memory",
+        ),
+        goal(
+            "reference_max_abs_qdot_diff",
+            f"max |qdot - qdot_qpOASES| on {f['reference_states_compared']} random Table II states (the 1e-8 relative "
+            "cross-check itself is in the tests)",
+            f["reference_max_abs_qdot_diff"],
+            "<=",
+            None,
+            "reference",
+        ),
+    ]
+
+
 def _fmt(value, unit: str = "", digits: int = 1) -> str:
     return "n/a" if value is None else f"{value:.{digits}f}{unit}"
+
+
+def _value(g: dict, digits: int = 2) -> str:
+    """A goal's figure, with its p99 when it has one."""
+    if g["value"] is None:
+        return "n/a"
+    if g["key"].endswith(SHARE):
+        text = f"{100 * g['value']:.1f}%"
+    elif g["key"].endswith("_diff"):
+        text = f"{g['value']:.1e}"
+    elif isinstance(g["value"], int):
+        text = f"{g['value']}"
+    else:
+        text = f"{g['value']:.{digits}f}{g['unit']}"
+    return text + (f" (p99 {g['p99']:.{digits}f}{g['unit']})" if g.get("p99") is not None else "")
 
 
 def _text(s: dict) -> str:
@@ -164,13 +383,16 @@ def _text(s: dict) -> str:
         "(along the run)",
         f"reference qpOASES cascade: median {_fmt(f['reference_median_us'], ' us')}, speed-up "
         f"{_fmt(r['speedup_vs_reference'], 'x')}",
-        f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)} (ratio "
-        f"{_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)}), "
-        f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)} (ratio "
+        f"DAQP hierarchical:         Python median {_fmt(f['daqp_hier_python_median_us'], ' us', 2)}, p99 "
+        f"{_fmt(f['daqp_hier_python_p99_us'], ' us', 2)} "
+        f"(ratio {_fmt(r['ratio_vs_daqp_hierarchical_random'], 'x', 2)}), "
+        f"C median {_fmt(f['daqp_hier_c_median_us'], ' us', 2)}, p99 {_fmt(f['daqp_hier_c_p99_us'], ' us', 2)} (ratio "
         f"{_fmt(r['ratio_vs_daqp_hierarchical_c_random'], 'x', 2)}) on random states; "
-        f"Python {_fmt(f['daqp_hier_trajectory_python_median_us'], ' us', 2)} (ratio "
+        f"Python median {_fmt(f['daqp_hier_trajectory_python_median_us'], ' us', 2)}, p99 "
+        f"{_fmt(f['daqp_hier_trajectory_python_p99_us'], ' us', 2)} (ratio "
         f"{_fmt(r['ratio_vs_daqp_hierarchical'], 'x', 2)}), "
-        f"C {_fmt(f['daqp_hier_trajectory_c_median_us'], ' us', 2)} (ratio "
+        f"C median {_fmt(f['daqp_hier_trajectory_c_median_us'], ' us', 2)}, p99 "
+        f"{_fmt(f['daqp_hier_trajectory_c_p99_us'], ' us', 2)} (ratio "
         f"{_fmt(r['ratio_vs_daqp_hierarchical_c'], 'x', 2)}) along the run",
         f"pink solve_ik:             median {_fmt(f['pink_median_us'], ' us')}"
         + (f" ({s['pink_note']})" if s["pink_note"] else ""),
@@ -179,7 +401,12 @@ def _text(s: dict) -> str:
         f"bridge build {_fmt(f['bridge_build_fresh_s'] or f['bridge_build_first_run_s'], ' s')}",
         f"memory: peak RSS {_fmt(f['peak_rss_kb'], ' kB', 0)}; allocations in {f['steps_counted']} steps: "
         f"{f['allocations_in_loop']}",
-        "goals: "
+        "issue 16 (one run, same states; load average at the end of each case):",
+        *(
+            f"  {g['key']}: {_value(g)} (goal {g['target'] or 'reported'}; load {g['load_average']})"
+            for g in s["issue16"]
+        ),
+        "goals (issue 6): "
         + ", ".join(
             f"{k} {'met' if g['met'] else 'MISSED' if g['met'] is False else 'n/a'}" for k, g in s["goals"].items()
         ),
@@ -263,15 +490,19 @@ def _readme(s: dict, history: list[dict]) -> None:
         return "met" if met else ("**missed**" if met is False else "n/a")
 
     header = " | ".join(f"run {h['machine']['date']}{' (quick)' if h['quick'] else ''}" for h in runs)
+    shared = m.get("shared_with_other_jobs")
     lines = [
         "# Benchmark results",
         "",
         "Written by `python benchmarks/run.py` (DO NOT EDIT by hand). Latest run on "
         f"**{m['cpu']}, {m['cores']} cores**, {m['date']}, load average {m['load_average']} "
-        "(a shared 2-core VM: figures are noisy; each run's ratios are taken within that run).",
+        "(a shared 2-core VM"
+        + (f", shared with {shared} other jobs during the run" if shared is not None else "")
+        + ": figures are noisy; each run's ratios are taken within that run).",
         "",
         "![summary](summary.png)",
         "",
+        *_issue16_section(s, read_result(BASELINE)),
         "## Table II spec (LWR, 4 task levels + joint safety bounds), median / p99 per call",
         "",
         f"| figure | {header} |",
@@ -349,21 +580,9 @@ def _readme(s: dict, history: list[dict]) -> None:
         "- pink solves a weighted pose + posture problem with limits (no strict priorities): the user's alternative, "
         "not an equal problem." + (f" Skipped: {s['pink_note']}" if s["pink_note"] else ""),
         "",
-        "## Scaling (compiled step from C, median us)",
-        "",
     ]
-    scaling = s["scaling"]
-    joints = sorted({x["joints"] for x in scaling})
-    levels = sorted({x["levels"] for x in scaling})
-    if scaling:
-        lines.append("| levels | " + " | ".join(f"{j} joints" for j in joints) + " |")
-        lines.append("|---" * (len(joints) + 1) + "|")
-        for lv in levels:
-            cells = []
-            for j in joints:
-                hit = next((x for x in scaling if x["joints"] == j and x["levels"] == lv), None)
-                cells.append(f"{hit['median_us']:.1f} ({hit['rows']} rows)" if hit else "-")
-            lines.append(f"| {lv} | " + " | ".join(cells) + " |")
+    lines += _scaling_section(s)
+    lines += _levels_section(s)
     if s["profile_top"]:
         lines += [
             "",
@@ -375,4 +594,135 @@ def _readme(s: dict, history: list[dict]) -> None:
         lines += [
             f"| `{p['function']}` | {p['instructions_per_step']} | {100 * p['share']:.1f}% |" for p in s["profile_top"]
         ]
+    if s.get("profile_top_trajectory"):
+        lines += [
+            "",
+            "## Where the step's instructions go along the run (callgrind, inclusive)",
+            "",
+            "| function | instructions per step | share |",
+            "|---|---|---|",
+        ]
+        lines += [
+            f"| `{p['function']}` | {p['instructions_per_step']} | {100 * p['share']:.1f}% |"
+            for p in s["profile_top_trajectory"]
+        ]
     (RESULTS / "README.md").write_text("\n".join(lines) + "\n")
+
+
+def _issue16_section(s: dict, baseline: dict | None) -> list[str]:
+    """Issue 16's goals: the baseline run (before the solver work), this run, the target."""
+    before = {g["key"]: g for g in (baseline or {}).get("issue16", [])}
+    bm = (baseline or {}).get("machine", {})
+    base_label = f"before ({bm.get('date', 'n/a')})" if baseline else "before (no baseline kept)"
+    lines = [
+        "## Issue 16: goals, before and now (one run each, same states within a run)",
+        "",
+        "The 'before' column is the run kept with `run.py --baseline` "
+        + (
+            f"on {bm.get('cpu')}, {bm.get('cores')} cores, shared with {bm.get('shared_with_other_jobs', 'n/a')} "
+            f"other jobs, load average {bm.get('load_average')}"
+            if baseline
+            else "(none yet)"
+        )
+        + "; the load average next to each figure is that of the minute its case ended in. Microseconds do not "
+        "carry from one machine to another; the ratios do.",
+        "",
+        f"| goal | {base_label} | load | now ({s['machine']['date']}) | load | target | status |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for g in s["issue16"]:
+        b = before.get(g["key"])
+        status = "met" if g["met"] else ("**missed**" if g["met"] is False else "-")
+        lines.append(
+            f"| {g['goal']} | {_value(b) if b else 'n/a'} | {b['load_average'] if b else ''} | {_value(g)} | "
+            f"{g['load_average'] or ''} | {g['target'] or 'reported'} | {status} |"
+        )
+    lines += [
+        "",
+        "Not measured by the suite: the new solver's DAQP fallbacks (goal 0 on the shipped specs' runs; no "
+        "cascade-specific solver yet), and the 1e-8 relative cross-check on 1000+ states of the five cascade specs "
+        "(tests/).",
+        "",
+    ]
+    return lines
+
+
+def _scaling_section(s: dict) -> list[str]:
+    scaling = s["scaling"]
+    if not scaling:
+        return []
+    joints = sorted({x["joints"] for x in scaling})
+    levels = sorted({x["levels"] for x in scaling})
+    lines = [
+        "## Scaling (random states, from C, median us): compiled step / DAQP hierarchical (no kinematics) = ratio",
+        "",
+        "| levels | " + " | ".join(f"{j} joints" for j in joints) + " |",
+        "|---" * (len(joints) + 1) + "|",
+    ]
+    for lv in levels:
+        cells = []
+        for j in joints:
+            hit = next((x for x in scaling if x["joints"] == j and x["levels"] == lv), None)
+            if hit is None:
+                cells.append("-")
+            elif hit.get("daqp_median_us") is None:
+                cells.append(f"{hit['median_us']:.1f} ({hit['rows']} rows)")
+            else:
+                cells.append(
+                    f"{hit['median_us']:.1f} (p99 {hit['p99_us']:.1f}) / {hit['daqp_median_us']:.1f} "
+                    f"(p99 {hit['daqp_p99_us']:.1f}) = {hit['ratio_vs_daqp_hierarchical_c']:.2f}x, {hit['rows']} rows"
+                )
+        lines.append(f"| {lv} | " + " | ".join(cells) + " |")
+    if s.get("scaling_growth"):
+        lines += [
+            "",
+            "Growth over joints, time ~ joints^b (least squares on log time vs log joints):",
+            "",
+            "| levels | joints | b, compiled step | b, DAQP hierarchical |",
+            "|---|---|---|---|",
+        ]
+        lines += [
+            f"| {x['levels']} | {', '.join(str(j) for j in x['joints'])} | {x['compiled']:.2f} | "
+            f"{x['daqp_hierarchical_c']:.2f} |"
+            for x in s["scaling_growth"]
+        ]
+    lines.append(f"\nLoad average at the end of the scaling case: {s['loads'].get('scaling')}.")
+    return lines
+
+
+def _levels_section(s: dict) -> list[str]:
+    lv = s.get("levels")
+    if not lv:
+        return []
+    lines = [
+        "",
+        "## Where the Table II step's time goes (evaluate and each level timed apart, from C)",
+        "",
+        f"Load average at the end of the case: {s['loads'].get('levels')}. Instruction shares from the callgrind "
+        "profile of the same states.",
+        "",
+        "| part | along the run: median / p99 (us) | instructions | random states: median / p99 (us) | instructions |",
+        "|---|---|---|---|---|",
+    ]
+    parts = s["profile_parts"]
+    names = ["evaluate"] + [f"level_{k + 1}" for k in range(lv["level_count"])]
+    labels = ["evaluate (kinematics, Jacobians, bounds)"] + [f"level {k + 1}" for k in range(lv["level_count"])]
+    for name, label, k in zip(names, labels, range(len(names)), strict=True):
+        cells = []
+        for state_set in ("trajectory", "random"):
+            t = lv[state_set]["evaluate"] if k == 0 else lv[state_set]["levels"][k - 1]
+            ins = _get(parts, state_set, name)
+            cells.append(f"{t['median_us']:.2f} / {t['p99_us']:.2f}")
+            cells.append(f"{ins['instructions_per_step']} ({100 * ins['share']:.1f}%)" if ins else "n/a")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    t, r = lv["trajectory"], lv["random"]
+    lines += [
+        f"| sum of the parts | {t['sum_of_parts']['median_us']:.2f} / {t['sum_of_parts']['p99_us']:.2f} | | "
+        f"{r['sum_of_parts']['median_us']:.2f} / {r['sum_of_parts']['p99_us']:.2f} | |",
+        "",
+        "Kinematics kernel share of the step's time (median of per-step shares): "
+        f"{100 * t['evaluate_share_median']:.1f}% along the run, "
+        f"{100 * r['evaluate_share_median']:.1f}% on random states.",
+        "",
+    ]
+    return lines
