@@ -61,6 +61,29 @@ def _run_case(name: str, settings: Settings) -> tuple[bool, float, str]:
     return proc.returncode == 0, time.perf_counter() - start, proc.stderr[-3000:]
 
 
+def _render_again(baseline: bool) -> int:
+    """Summarizes the result files again with the machine, durations and failures of the last summary."""
+    from suite.common import read_result
+    from suite.report import render, summarize
+
+    last = read_result("summary")
+    if last is None:
+        print("no results/summary.json to render again: run the suite first", file=sys.stderr)
+        return 2
+    summary = summarize(last["machine"], Settings.make(last["quick"]), last["durations_s"], last["failed"])
+    write_result("summary", summary)
+    if baseline:
+        write_result(BASELINE, summary)
+    history_path = RESULTS / "history.json"
+    history = json.loads(history_path.read_text()) if history_path.exists() else []
+    if history and history[-1]["machine"]["date"] == summary["machine"]["date"]:
+        history[-1] = summary  # the same run, summarized again
+        write_result("history", history)
+    render(summary, history)
+    print(summary["text"], flush=True)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer states, calls and scaling points (about 3 minutes)")
@@ -80,12 +103,20 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="keep this run's summary as the issue 16 'before' (results/issue16_baseline.json)",
     )
+    parser.add_argument(
+        "--render-only",
+        action="store_true",
+        help="run nothing: summarize the result files again under the last run's machine record (after a report "
+        "change)",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--settings", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
         return _worker(args.worker, Settings.from_json(args.settings))
 
+    if args.render_only:
+        return _render_again(args.baseline)
     profile = False if args.no_profile else (True if args.only and "profile" in args.only else None)
     settings = Settings.make(args.quick, bridge=False if args.no_bridge else None, profile=profile)
     names = [n for n in ORDER if (not args.only or n in args.only or n == "prepare")]

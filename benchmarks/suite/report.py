@@ -314,6 +314,22 @@ def issue16_goals(s: dict) -> list[dict]:
             "profile",
         ),
         goal(
+            "daqp_hier_instructions_per_solve_trajectory",
+            "callgrind instructions per DAQP hierarchical solve (daqp_quadprog), the run's levels",
+            f["daqp_hier_instructions_per_solve_trajectory"],
+            "<=",
+            None,
+            "profile",
+        ),
+        goal(
+            "daqp_hier_instructions_per_solve",
+            "callgrind instructions per DAQP hierarchical solve, random states",
+            f["daqp_hier_instructions_per_solve"],
+            "<=",
+            None,
+            "profile",
+        ),
+        goal(
             "evaluate_share_trajectory",
             "kinematics kernel (evaluate) share of the step along the run, time (median of per-step shares)",
             share,
@@ -339,8 +355,8 @@ def issue16_goals(s: dict) -> list[dict]:
         ),
         goal(
             "reference_max_abs_qdot_diff",
-            f"max |qdot - qdot_qpOASES| on {f['reference_states_compared']} random Table II states (the 1e-8 relative "
-            "cross-check itself is in the tests)",
+            f"largest abs(qdot - qdot_qpOASES) on {f['reference_states_compared']} random Table II states (the 1e-8 "
+            "relative cross-check itself is in the tests)",
             f["reference_max_abs_qdot_diff"],
             "<=",
             None,
@@ -489,7 +505,9 @@ def _readme(s: dict, history: list[dict]) -> None:
         met = g[key]["met"]
         return "met" if met else ("**missed**" if met is False else "n/a")
 
-    header = " | ".join(f"run {h['machine']['date']}{' (quick)' if h['quick'] else ''}" for h in runs)
+    header = " | ".join(
+        f"run {h['machine']['date']} ({h['machine']['cpu']}){' (quick)' if h['quick'] else ''}" for h in runs
+    )
     shared = m.get("shared_with_other_jobs")
     lines = [
         "# Benchmark results",
