@@ -98,6 +98,9 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "reference_states_compared": _get(ref, "agreement_with_c", "states"),
     }
 
+    def same_run(a: str, b: str) -> bool:
+        return (a in durations) == (b in durations)
+
     def ratio(a, b):
         return a / b if a is not None and b else None
 
@@ -110,8 +113,13 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "speedup_vs_reference": ratio(figures["reference_median_us"], c_med),
         "ratio_vs_daqp_hierarchical": ratio(c_trajectory_med, figures["daqp_hier_trajectory_python_median_us"]),
         "ratio_vs_daqp_hierarchical_random": ratio(c_med, figures["daqp_hier_python_median_us"]),
-        "ratio_vs_daqp_hierarchical_c": ratio(c_trajectory_med, figures["daqp_hier_trajectory_c_median_us"]),
-        "ratio_vs_daqp_hierarchical_c_random": ratio(c_med, figures["daqp_hier_c_median_us"]),
+        # Issue 16's ratios only from cases of one run: a partial run that timed one side leaves None.
+        "ratio_vs_daqp_hierarchical_c": ratio(c_trajectory_med, figures["daqp_hier_trajectory_c_median_us"])
+        if same_run("compiled_c_trajectory", "daqp_hierarchical")
+        else None,
+        "ratio_vs_daqp_hierarchical_c_random": ratio(c_med, figures["daqp_hier_c_median_us"])
+        if same_run("compiled_c", "daqp_hierarchical")
+        else None,
         "speedup_vs_pink": ratio(figures["pink_median_us"], c_med),
         "python_overhead_us": difference(figures["python_trajectory_median_us"], c_trajectory_med),
         "python_overhead_us_random": difference(figures["python_median_us"], c_med),
@@ -164,8 +172,8 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "levels": levels and {k: levels[k] for k in ("level_count", "trajectory", "random")},
         "profile_parts": {"random": _get(profile, "parts"), "trajectory": _get(profile, "trajectory", "parts")},
         "profile_top_trajectory": _get(profile, "trajectory", "inclusive", default=[])[:12],
-        "loads": {
-            name: _get(record, "measured_on", "load_average")
+        "measured": {
+            name: (_get(record, "measured_on", "date"), _get(record, "measured_on", "load_average"))
             for name, record in (
                 ("compiled_c", c),
                 ("compiled_c_trajectory", c_trajectory),
@@ -180,6 +188,7 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
         "profile_top": _get(profile, "inclusive", default=[])[:12],
         "pink_note": _get(pink, "skipped"),
     }
+    summary["loads"] = {name: load for name, (_, load) in summary["measured"].items()}
     summary["issue16"] = issue16_goals(summary)
     summary["text"] = _text(summary)
     return summary
@@ -205,6 +214,7 @@ def issue16_goals(s: dict) -> list[dict]:
             else (f"{op} {100 * target:g}%" if key.endswith(SHARE) else f"{op} {target:g}{unit}"),
             "met": met,
             "load_average": s["loads"].get(case),
+            "measured": s["measured"].get(case, (None, None))[0],
         }
 
     return [
@@ -642,18 +652,25 @@ def _issue16_section(s: dict, baseline: dict | None) -> list[str]:
             if baseline
             else "(none yet)"
         )
-        + "; the load average next to each figure is that of the minute its case ended in. Microseconds do not "
-        "carry from one machine to another; the ratios do.",
+        + "; next to each figure the load average of the minute its case ended in, and when (a partial run "
+        "`--only ...` keeps the other cases' figures from earlier runs). Microseconds do not carry from one "
+        "machine to another; the ratios do.",
         "",
         f"| goal | {base_label} | load | now ({s['machine']['date']}) | load | target | status |",
         "|---|---|---|---|---|---|---|",
     ]
+
+    def when(g: dict | None) -> str:
+        if not g or g["load_average"] is None:
+            return ""
+        return f"{g['load_average']}" + (f" at {g['measured']}" if g.get("measured") else "")
+
     for g in s["issue16"]:
         b = before.get(g["key"])
         status = "met" if g["met"] else ("**missed**" if g["met"] is False else "-")
         lines.append(
-            f"| {g['goal']} | {_value(b) if b else 'n/a'} | {b['load_average'] if b else ''} | {_value(g)} | "
-            f"{g['load_average'] or ''} | {g['target'] or 'reported'} | {status} |"
+            f"| {g['goal']} | {_value(b) if b else 'n/a'} | {when(b)} | {_value(g)} | {when(g)} | "
+            f"{g['target'] or 'reported'} | {status} |"
         )
     lines += [
         "",
