@@ -476,20 +476,33 @@ def _plot(s: dict) -> None:
     ax = axes[1]
     rows = s["scaling"]
     for joints in sorted({r["joints"] for r in rows}):
-        pts = sorted((r["levels"], r["median_us"]) for r in rows if r["joints"] == joints)
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=f"{joints} joints")
+        same = sorted((r for r in rows if r["joints"] == joints), key=lambda r: r["levels"])
+        line = ax.plot([r["levels"] for r in same], [r["median_us"] for r in same], "o-", label=f"{joints} joints")
+        daqp = [r for r in same if r.get("daqp_median_us") is not None]
+        if daqp:
+            ax.plot(
+                [r["levels"] for r in daqp],
+                [r["daqp_median_us"] for r in daqp],
+                "x--",
+                color=line[0].get_color(),
+                label=f"{joints} joints, DAQP hier. (no kin.)",
+            )
+    ax.set_yscale("log")
     ax.set_xlabel("priority levels")
-    ax.set_ylabel("compiled step, median (us)")
+    ax.set_ylabel("median per step (us, log)")
     ax.set_title("scaling: synthetic chains (C harness)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
 
     ax = axes[2]
-    top = [p for p in s["profile_top"] if not p["function"].endswith("_step") and p["share"] < 0.999][:8]
+    along = bool(s.get("profile_top_trajectory"))
+    profile = s["profile_top_trajectory"] if along else s["profile_top"]
+    top = [p for p in profile if not p["function"].endswith("_step") and p["share"] < 0.999][:8]
     if top:
         ax.barh([p["function"][-38:] for p in top][::-1], [100 * p["share"] for p in top][::-1])
         ax.set_xlabel("share of the step's instructions (inclusive, %)")
-        ax.set_title(f"callgrind: {s['figures']['instructions_per_step']} instructions per step")
+        count = s["figures"]["instructions_per_step_trajectory" if along else "instructions_per_step"]
+        ax.set_title(f"callgrind{' along the run' if along else ''}: {count} instructions per step")
         ax.tick_params(axis="y", labelsize=7)
     else:
         ax.axis("off")
@@ -607,6 +620,13 @@ def _readme(s: dict, history: list[dict]) -> None:
         "minimizes row-normalized violations per level, the cascade the raw ones plus rho |qdot|^2 in every level.",
         "- pink solves a weighted pose + posture problem with limits (no strict priorities): the user's alternative, "
         "not an equal problem." + (f" Skipped: {s['pink_note']}" if s["pink_note"] else ""),
+        "- The step's parts (`benchmarks/suite/level_harness.c`): `<prefix>_evaluate` and `<prefix>_level_k` of the "
+        "shipped library, one clock_gettime pair around each, replayed over the same states in the same order (the "
+        "workspace first put in the run's warm or the random states' cold state by two steps); the step's input "
+        "checks and output copies are outside the parts.",
+        "- Callgrind counts the instructions inside `<prefix>_step` (harness built from the generated sources with "
+        "`-g`), over every state of the run in order and over the random states; DAQP's hierarchical mode is counted "
+        "inside `daqp_quadprog` on the same levels.",
         "",
     ]
     lines += _scaling_section(s)
