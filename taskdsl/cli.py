@@ -1,4 +1,4 @@
-"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, compare, studio, sweep, tune.
+"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, serve, compare, studio, sweep, tune.
 
 Errors taskdsl raises on purpose (:class:`~taskdsl.errors.TaskdslError`) are printed as
 located messages, without a traceback, and exit with their class's status
@@ -113,6 +113,13 @@ def build_parser() -> argparse.ArgumentParser:
         pass
     else:
         add_sim_parser(sub)
+
+    try:  # the robot over UDP (issue 15.6)
+        from taskdsl.sim.serve_cli import add_serve_parser
+    except ImportError:  # the simulation layer is optional at import time
+        pass
+    else:
+        add_serve_parser(sub)
 
     from taskdsl.studio.cli import add_studio_parser  # needs no optional package until it runs
 

@@ -99,6 +99,10 @@ class SimulationUnstable(SimulationError):
     )
 
 
+class ClientSilent(TaskdslError):
+    """``taskdsl serve``: the client stopped answering during the run; the arm held position."""
+
+
 class ConcurrentUseError(TaskdslError, RuntimeError):
     """A compiled Controller was called from a second thread while a call was running."""
 

@@ -39,8 +39,8 @@ MANIFEST = "manifest.json"
 MARKER = ".taskdsl-output"  # in sim and compare folders: {"generated": ..., "kind": ...}
 SCRATCH_MARKER = ".taskdsl-scratch"  # in a scratch folder until it is swapped in
 CONTROLLER = "controller"
-# Written into a controller folder by the command its manifest documents ("example_build").
-USER_BUILT = ("example",)
+# Written into a controller folder by the commands its manifest documents ("example_build", "rt_client_build").
+USER_BUILT = ("example", "rt_client")
 # A scratch folder whose process is gone (or that is this old) is left over from a killed run.
 STALE_AFTER_S = 15 * 60
 _SCRATCH_TAG = "taskdsl-tmp"

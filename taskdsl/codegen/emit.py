@@ -21,6 +21,7 @@ import jinja2
 import numpy as np
 
 from taskdsl import __version__
+from taskdsl.codegen import udp_protocol
 from taskdsl.levels import PROBLEM_INPUTS, PROBLEM_OUTPUTS, SHIFT_TOL, Hierarchy
 from taskdsl.levels.hierarchy import INITIAL_INPUTS, INITIAL_OUTPUTS, PROBLEM_OUTPUT_SHAPES
 from taskdsl.outdir import GENERATED
@@ -119,6 +120,17 @@ def _c_list(values) -> str:
 
 def build_command(prefix: str, output: str) -> str:
     return f"cc -O3 -o {output} example_main.c {prefix}.c {prefix}_problem.c daqp/src/*.c -Idaqp/include -lm"
+
+
+# --- the real-time UDP client (issue 15.6; the protocol: codegen/udp_protocol.py) ---
+RT_CLIENT = "rt_client"
+
+
+def rt_client_build_command(prefix: str) -> str:
+    return f"cc -O2 -o {RT_CLIENT} {RT_CLIENT}.c {prefix}.c {prefix}_problem.c daqp/src/*.c -Idaqp/include -lm"
+
+
+# --- end of the real-time client's part ---
 
 
 #: The step's status codes: (name of the header's ``<PREFIX>_<NAME>`` macro, value, meaning in
@@ -339,11 +351,17 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         hierarchy.strategy.template: f"{prefix}.c",
         "example_main.c.j2": "example_main.c",
     }
+    # The real-time UDP client (issue 15.6): its template, build line and the protocol's numbers.
+    outputs[f"{RT_CLIENT}.c.j2"] = f"{RT_CLIENT}.c"
+    context["udp"] = udp_protocol.template_context()
+    context["period_ns"] = int(round(hierarchy.period * 1e9))
+    context["rt_client_build"] = rt_client_build_command(prefix)
     for template, filename in outputs.items():
         (folder / filename).write_text(environment.get_template(template).render(**context))
 
     shutil.copytree(codegen_dir() / "third_party" / "daqp", folder / "daqp")
     data = manifest(hierarchy, prefix, digest, solver, library)
+    data["rt_client_build"] = rt_client_build_command(prefix)  # issue 15.6
     (folder / "manifest.json").write_text(json.dumps(data, indent=2) + "\n")
     (folder / "README.txt").write_text(
         f"{stamp}\n\nController library: {library}\nBuild the example without Python:\n    {data['example_build']}\n"

@@ -1,4 +1,4 @@
-"""``taskdsl sim SPEC [--duration S] [--out DIR] [--plot] [--video] [--viewer]``.
+"""``taskdsl sim SPEC [--duration S] [--out DIR] [--plot] [--video] [--viewer] [--mcap]``.
 
 Compiles the spec (reusing an unchanged build in ``DIR/controller``), simulates its scene,
 writes the log (``log.npz``, ``log.csv``) into ``DIR`` (default ``build/sim/<spec name>``)
@@ -42,6 +42,7 @@ def add_sim_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--video", action="store_true", help="write video.mp4, rendered offscreen (works headless)")
     p.add_argument("--viewer", action="store_true", help="open MuJoCo's interactive viewer (needs a display)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--mcap", action="store_true", help="write log.mcap, ROS 2 messages (pip install taskdsl[mcap])")
     p.set_defaults(func=run_sim_command)
     return p
 
@@ -62,6 +63,10 @@ def run_sim_command(args: argparse.Namespace) -> int:
     from taskdsl.sim.run import simulate
     from taskdsl.sim.summary import format_summary
 
+    if args.mcap:  # refused before the run when the packages are missing
+        from taskdsl.sim.mcap_log import require_mcap
+
+        require_mcap()
     spec = pipeline.load(args.spec)
     out = claim_folder(Path(args.out) if args.out else DEFAULT_OUT_ROOT / spec.name, "sim", legacy=SIM_OUTPUTS)
     controller = pipeline.compile(spec, out / "controller", progress=not args.no_progress)
@@ -90,6 +95,10 @@ def run_sim_command(args: argparse.Namespace) -> int:
         written += _plot(result.log, out)
     if result.video_path is not None:
         written.append(result.video_path)
+    if args.mcap:
+        from taskdsl.sim.mcap_log import write_sim_mcap
+
+        written.append(write_sim_mcap(result.log, out / "log.mcap"))
     print("\nwrote " + ", ".join(str(p) for p in written))
     return 0
 
