@@ -108,18 +108,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_compare)
 
     try:
-        from taskdsl.sim.cli import add_sim_parser
+        from taskdsl.sim.cli import add_serve_parser, add_sim_parser
     except ImportError:  # the simulation layer is optional at import time
         pass
     else:
         add_sim_parser(sub)
-
-    try:  # the robot over UDP (issue 15.6)
-        from taskdsl.sim.serve_cli import add_serve_parser
-    except ImportError:  # the simulation layer is optional at import time
-        pass
-    else:
-        add_serve_parser(sub)
+        add_serve_parser(sub)  # the robot over UDP (issue 15.6)
 
     from taskdsl.studio.cli import add_studio_parser  # needs no optional package until it runs
 
