@@ -18,15 +18,21 @@ Rules of the robot:
   (``rejected``) and not applied.
 - No command for ``timeout`` seconds after the first: the arm holds position (q_v = its
   measured q) and the run ends (``end: client silent``).
+- During the run it asks for ``SCHED_FIFO`` at :data:`SERVER_PRIORITY` (below the client's)
+  and reports whether it got it; behind its deadlines it catches up period by period, so
+  the simulated time keeps to real time.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import math
+import os
 import select
 import socket
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -82,6 +88,7 @@ class ServeReport:
 
     end: str = ""
     client: str = ""
+    scheduling: str = ""
     steps: int = 0
     commands: int = 0
     periods_without_command: int = 0
@@ -114,6 +121,7 @@ class ServeReport:
         return [
             f"end: {self.end}",
             f"client: {self.client or 'none'}",
+            f"scheduling: {self.scheduling or 'none'}",
             f"steps: {self.steps}",
             f"commands: {self.commands}",
             f"periods without a new command: {self.periods_without_command}",
@@ -274,13 +282,22 @@ class UdpRobot:
         self, client: tuple[str, int], duration: float, report: ServeReport, record: ServeRecord | None = None
     ) -> ServeReport:
         """Serves the arm to ``client`` for ``duration`` seconds of real time; fills ``report``."""
+        report.client = f"{client[0]}:{client[1]}"
+        report.scheduling, restore = _real_time_scheduling()
+        try:
+            return self._run(client, duration, report, record)
+        finally:
+            restore()
+
+    def _run(
+        self, client: tuple[str, int], duration: float, report: ServeReport, record: ServeRecord | None
+    ) -> ServeReport:
         arm, period = self.arm, self.period
         arm.reset(self.q0)
         q_v = self.q0.copy()
         sigma = np.zeros(self.task_rows)
         sent = np.zeros(1024)  # monotonic send time of each STATE, by seq % 1024
         steps = int(round(duration / period))
-        report.client = f"{client[0]}:{client[1]}"
         last_command = time.monotonic() + 1.0  # a grace second for the client's first answer
         got_command = False
         deadline = time.monotonic()
@@ -392,3 +409,24 @@ class UdpRobot:
         for _ in range(arm.substeps):
             mujoco.mj_step(arm.model, d)
         return tau
+
+
+#: The robot's real-time priority: below the generated client's 80, so a client on the same
+#: machine is not delayed by the stand-in robot.
+SERVER_PRIORITY = 70
+
+
+def _real_time_scheduling() -> tuple[str, Callable[[], None]]:
+    """Asks for SCHED_FIFO for the run; (what was got, how to restore the previous policy)."""
+    try:
+        previous = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(SERVER_PRIORITY))
+    except (AttributeError, OSError) as exc:  # not Linux, or not permitted
+        reason = exc.strerror if isinstance(exc, OSError) else "not available here"
+        return f"SCHED_OTHER (SCHED_FIFO not permitted: {reason})", lambda: None
+
+    def restore() -> None:
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, previous[0], previous[1])
+
+    return f"SCHED_FIFO priority {SERVER_PRIORITY}", restore

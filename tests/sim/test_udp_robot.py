@@ -174,7 +174,9 @@ def test_rt_client_drives_the_arm_into_table2_behaviour_in_real_time(served, cap
     with capsys.disabled():  # the figures, for the README and the issue (pytest -s shows them too)
         wanted = ("scheduling", "memory", "steps", "periods", "deadline misses", "wake-up latency us")
         shown = [line for line in c.splitlines() if line.split(":")[0] in wanted or line.startswith("worst")]
-        shown += [line for line in server_text.splitlines() if line.startswith(("round trip", "tick lateness"))]
+        shown += [
+            line for line in server_text.splitlines() if line.startswith(("round trip", "tick lateness", "scheduling"))
+        ]
         print("\n" + "\n".join(shown))
 
 
