@@ -50,8 +50,9 @@ REASON_BYTES = 120
 HELLO_BODY = struct.Struct(f"<{DIGEST_BYTES}sII")
 WELCOME_BODY = struct.Struct("<IId")
 REFUSE_BODY = struct.Struct(f"<{REASON_BYTES}s")
-#: The largest datagram either end reads: anything longer is truncated by the socket and
-#: then refused for its size (a controller has at most 64 joints, FILES limits on rows).
+#: The largest UDP datagram (IPv4) and the most either end reads: anything longer is
+#: truncated by the socket and then refused for its size. A controller whose COMMAND would
+#: be longer (about 8000 task rows) cannot be served (both ends say so before the run).
 MAX_DATAGRAM = 65507
 
 

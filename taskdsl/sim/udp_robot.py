@@ -39,7 +39,7 @@ import mujoco
 import numpy as np
 
 from taskdsl.codegen import udp_protocol as wire
-from taskdsl.errors import Location, SpecError
+from taskdsl.errors import Location, SimulationError, SpecError
 from taskdsl.sim import _gl  # noqa: F401  (chooses the GL back end before mujoco loads)
 from taskdsl.sim.arm import ImpedanceArm
 from taskdsl.sim.scene import Scene
@@ -199,6 +199,11 @@ class UdpRobot:
         self.timeout = float(timeout)
         self.state_size = wire.state_size(self.n)
         self.command_size = wire.command_size(self.n, self.task_rows)
+        if self.command_size > wire.MAX_DATAGRAM:
+            raise SimulationError(
+                f"a command of this controller ({self.n} joints, {self.task_rows} task rows) takes "
+                f"{self.command_size} bytes, more than a UDP datagram holds ({wire.MAX_DATAGRAM})"
+            )
         self.socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.socket.bind(address)
         self.socket.setblocking(False)
