@@ -130,7 +130,8 @@ def test_rt_client_drives_the_arm_into_table2_behaviour_in_real_time(served, cap
     """Server and client for RUN_SECONDS on loopback: the force ends within its bounds, the
     client misses at most MAX_MISSED of its deadlines, the server's MCAP log reads back."""
     pytest.importorskip("mcap_ros2")
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
 
     out, client, _ = served
     proc, port, lines = start_server(out, "--duration", str(RUN_SECONDS), "--mcap")
@@ -158,14 +159,16 @@ def test_rt_client_drives_the_arm_into_table2_behaviour_in_real_time(served, cap
 
     # The robot's log: the last 0.3 s of /tool_wrench within the bounds, the client's task values logged.
     t, wrench, q, sigma = [], [], [], []
-    for m in read_ros2_messages(str(out / "serve.mcap")):
-        if m.channel.topic == "/tool_wrench":
-            t.append(m.log_time_ns * 1e-9)
-            wrench.append(m.ros_msg.wrench.force.x)
-        elif m.channel.topic == "/joint_states":
-            q.append(list(m.ros_msg.position))
-        elif m.channel.topic == "/tasks/contact_force/value":
-            sigma.append(m.ros_msg.data[0])
+    with open(out / "serve.mcap", "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            if channel.topic == "/tool_wrench":
+                t.append(message.log_time * 1e-9)
+                wrench.append(decoded.wrench.force.x)
+            elif channel.topic == "/joint_states":
+                q.append(list(decoded.position))
+            elif channel.topic == "/tasks/contact_force/value":
+                sigma.append(decoded.data[0])
     t_end = max(t)
     settled = np.asarray(wrench)[np.asarray(t) >= t_end - 0.3]
     assert settled.min() >= 5.0 - FORCE_TOL and settled.max() <= 10.0 + FORCE_TOL, (settled.min(), settled.max())
