@@ -259,12 +259,15 @@ def test_the_robot_refuses_other_specs_drops_bad_datagrams_and_holds_when_the_cl
 # --- bad input at the client -------------------------------------------------------------------
 
 
-def _fake_robot_session(client_path: Path, behave) -> subprocess.CompletedProcess:
-    """Runs the client against a Python robot whose ``behave(sock, client_addr, hello)`` answers it."""
+def _fake_robot_session(client_path: Path, behave, prefix: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+    """Runs the client (after the command ``prefix``) against a Python robot whose
+    ``behave(sock, client_addr, hello)`` answers it."""
     with _socket() as robot:
         port = robot.getsockname()[1]
         proc = subprocess.Popen(
-            [str(client_path), "127.0.0.1", str(port), "10", "50"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+            [*prefix, str(client_path), "127.0.0.1", str(port), "10", "50"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
         )
         try:
             hello, address = robot.recvfrom(wire.MAX_DATAGRAM)
@@ -291,6 +294,24 @@ def test_rt_client_greets_with_its_digest_and_stops_when_refused(served):
     assert wire.HELLO_BODY.unpack_from(hello, wire.HEADER.size) == (manifest["spec_digest"].encode(), 7, 14)
     assert result.returncode == 2, result
     assert "end: refused by the robot: a client for another spec" in result.stdout
+
+
+def test_rt_client_says_when_it_may_not_use_sched_fifo_or_mlockall(served):
+    """Without CAP_SYS_NICE and CAP_IPC_LOCK and with no lockable memory, the client runs
+    under the normal scheduler and says so (here it is only refused, which is enough)."""
+    if shutil.which("setpriv") is None or shutil.which("prlimit") is None:
+        pytest.skip("needs setpriv and prlimit (util-linux)")
+    _, client, _ = served
+    drop = ("-sys_nice", "-ipc_lock")
+    prefix = ("setpriv", "--bounding-set", ",".join(drop), "--inh-caps", ",".join(drop), "prlimit", "--memlock=0:0")
+
+    def refuse(robot, address, hello):
+        robot.sendto(wire.header(wire.REFUSE, 0) + wire.REFUSE_BODY.pack(b"busy"), address)
+
+    result = _fake_robot_session(client, refuse, prefix)
+    assert result.returncode == 2, result
+    assert "scheduling: SCHED_OTHER (SCHED_FIFO not permitted: Operation not permitted)" in result.stdout
+    assert re.search(r"^memory: not locked \(mlockall not permitted: .+\)$", result.stdout, re.MULTILINE)
 
 
 def test_rt_client_drops_bad_datagrams_and_holds_position_when_the_robot_goes_silent(served):
