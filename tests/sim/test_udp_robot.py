@@ -354,3 +354,14 @@ def test_rt_client_compiles_warning_free(served, cc, tmp_path):
     controller = served[1].parent
     flags = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-c", "-o", str(tmp_path / "rt.o")]
     subprocess.run([cc, *flags, str(controller / "rt_client.c")], check=True, capture_output=True, cwd=controller)
+
+
+def test_a_controller_folder_with_its_built_client_is_still_replaced_as_a_whole(tmp_path):
+    from taskdsl import pipeline
+
+    out = tmp_path / "controller"
+    controller = pipeline.compile(TABLE2, out)
+    subprocess.run(controller.manifest["rt_client_build"], shell=True, cwd=out, check=True)
+    assert (out / "rt_client").is_file()
+    pipeline.compile(TABLE2, out, force=True)  # the documented build's output does not make it a user's folder
+    assert not (out / "rt_client").exists() and (out / "rt_client.c").is_file()
