@@ -21,6 +21,7 @@ import jinja2
 import numpy as np
 
 from taskdsl import __version__
+from taskdsl.codegen import udp_protocol
 from taskdsl.levels import PROBLEM_INPUTS, PROBLEM_OUTPUTS, SHIFT_TOL, Hierarchy
 from taskdsl.levels.hierarchy import INITIAL_INPUTS, INITIAL_OUTPUTS, PROBLEM_OUTPUT_SHAPES
 from taskdsl.outdir import GENERATED
@@ -164,7 +165,10 @@ class ExtraProgram(NamedTuple):
 
 #: The extra programs every compile output carries (the CMake file builds each, against the
 #: static library; they are compiled as C99 with _POSIX_C_SOURCE=200809L, like the example).
-EXTRA_PROGRAMS: list[ExtraProgram] = []
+EXTRA_PROGRAMS: list[ExtraProgram] = [
+    # The real-time client of `taskdsl serve`'s UDP robot (the protocol: codegen/udp_protocol.py).
+    ExtraProgram("rt_client.c.j2", "rt_client.c"),
+]
 
 
 #: The step's status codes: (name of the header's ``<PREFIX>_<NAME>`` macro, value, meaning in
@@ -399,6 +403,10 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "output_fields": output_fields,
         "steps": 1000,
         "build_command": build_command(prefix, "example"),
+        # The extra programs' one-line builds (`rt_client_build`, ...) and the UDP protocol's numbers.
+        **{f"{name}_build": command for name, command in build_commands.items()},
+        "udp": udp_protocol.template_context(),
+        "period_ns": int(round(hierarchy.period * 1e9)),
         # name -> offset of every runtime parameter block in p (the guard's limits and stiffness).
         "parameter_offsets": offsets,
         # Offsets in p of the diagonal entries of every task's gain matrix (the guard checks >= 0).
@@ -439,6 +447,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
 
     shutil.copytree(codegen_dir() / "third_party" / "daqp", folder / "daqp")
     data = manifest(hierarchy, prefix, digest, solver, library)
+    data.update({f"{name}_build": command for name, command in build_commands.items()})
     (folder / "manifest.json").write_text(json.dumps(data, indent=2) + "\n")
     (folder / "README.txt").write_text(
         f"{stamp}\n\nController library: {library}\n"
