@@ -63,6 +63,18 @@ class ReferenceSolver:
         }
         return ca.nlpsol("level", "ipopt", problem, options)
 
+    def _solve_level(self, index: int, rows: int, dim: int, arguments: dict[str, Any]) -> tuple[Any, bool]:
+        """One level's solve. CasADi's qpOASES hot-starts from its previous problem and, once
+        one solve failed ("TQ factorisation"), refuses every later one ("Unable to perform
+        homotopy as previous QP is not solved"): a failed level gets a fresh solver and one
+        cold retry, so one hard state does not fail the states after it."""
+        sol = self._solvers[index](**arguments)
+        if self._solvers[index].stats()["success"]:
+            return sol, True
+        self._solvers[index] = self._make_solver(rows, dim)
+        sol = self._solvers[index](**arguments)
+        return sol, bool(self._solvers[index].stats()["success"])
+
     def solve(self, q, q_v, qdot_prev, params) -> ReferenceResult:
         h = self.hierarchy
         n = h.n
@@ -72,7 +84,7 @@ class ReferenceSolver:
         shift_lower, shift_upper = np.zeros(h.rows), np.zeros(h.rows)
         slack = np.zeros(h.rows)
         qdot = np.clip(np.zeros(n), qdot_lower, qdot_upper)
-        for level, solver in zip(h.levels, self._solvers, strict=False):
+        for index, level in enumerate(h.levels):
             rows = level.offset + level.dim
             k = level.dim
             C = np.zeros((rows, n + k))
@@ -85,12 +97,12 @@ class ReferenceSolver:
             ubx = np.concatenate([qdot_upper, np.full(k, np.inf)])
             lba, uba = np.where(lba <= -1e20, -np.inf, lba), np.where(uba >= 1e20, np.inf, uba)
             if self.method == "qpoases":
-                sol = solver(h=np.diag(hess), g=np.zeros(n + k), a=C, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+                arguments = {"h": np.diag(hess), "g": np.zeros(n + k), "a": C, "lba": lba, "uba": uba}
             else:
-                sol = solver(
-                    x0=np.zeros(n + k), p=np.concatenate([hess, C.ravel(order="F")]), lbg=lba, ubg=uba, lbx=lbx, ubx=ubx
-                )
-            if not solver.stats()["success"]:
+                p = np.concatenate([hess, C.ravel(order="F")])
+                arguments = {"x0": np.zeros(n + k), "p": p, "lbg": lba, "ubg": uba}
+            sol, solved = self._solve_level(index, rows, k, {**arguments, "lbx": lbx, "ubx": ubx})
+            if not solved:
                 return ReferenceResult(
                     np.clip(np.zeros(n), qdot_lower, qdot_upper), slack, level.index + 1, sigma, qdot_lower, qdot_upper
                 )
