@@ -1,4 +1,4 @@
-"""The ``taskdsl`` command line: validate, schema, inspect, compile, sim, serve, compare, studio, sweep, tune.
+"""The ``taskdsl`` command line: validate, schema, robots, inspect, compile, compare, sim, serve, studio, sweep, tune.
 
 Errors taskdsl raises on purpose (:class:`~taskdsl.errors.TaskdslError`) are printed as
 located messages, without a traceback, and exit with their class's status
