@@ -177,40 +177,15 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         lower_default, upper_default = robot.position_lower, robot.position_upper
     q_lower = parameters.add("limits.position_lower", lower_default)
     q_upper = parameters.add("limits.position_upper", upper_default)
+
     # Each with the spec's limits by joint name over it (taskdsl.model.joint_limits).
-    velocity = parameters.add(
-        "limits.velocity",
-        joint_limits(
-            robot,
-            limits,
-            "velocity",
-            _per_joint(limits.velocity, n, "limits.velocity", limits.loc)
-            if limits.velocity is not None
-            else robot.velocity_limit,
-        ),
-    )
-    acceleration = parameters.add(
-        "limits.acceleration",
-        joint_limits(
-            robot,
-            limits,
-            "acceleration",
-            _per_joint(limits.acceleration, n, "limits.acceleration", limits.loc)
-            if limits.acceleration is not None
-            else np.full(n, DEFAULT_ACCELERATION),
-        ),
-    )
-    torque = parameters.add(
-        "limits.torque",
-        joint_limits(
-            robot,
-            limits,
-            "torque",
-            _per_joint(limits.torque, n, "limits.torque", limits.loc)
-            if limits.torque is not None
-            else robot.torque_limit,
-        ),
-    )
+    def joint_limit(kind: str, given: object, default: np.ndarray) -> ca.SX:
+        values = _per_joint(given, n, f"limits.{kind}", limits.loc) if given is not None else default
+        return parameters.add(f"limits.{kind}", joint_limits(robot, limits, kind, values))
+
+    velocity = joint_limit("velocity", limits.velocity, robot.velocity_limit)
+    acceleration = joint_limit("acceleration", limits.acceleration, np.full(n, DEFAULT_ACCELERATION))
+    torque = joint_limit("torque", limits.torque, robot.torque_limit)
 
     context = make_context(robot, kinematics, parameters, stiffness, spec.source or "<spec>")
     bound = bind_tasks(spec, robot, kinematics, context)
