@@ -60,6 +60,12 @@ class ImpedanceArm:
         self._active: tuple[int, ...] = ()
         self._f6 = np.zeros(6)
 
+    def set_stiffness(self, stiffness: np.ndarray) -> None:
+        """K per joint (Nm/rad) changed in place, with the damping that follows from it: the
+        C loop reads these arrays, so the next control period uses them."""
+        self.K[:] = np.asarray(stiffness, dtype=float).reshape(-1)
+        self.damping_factor[:] = 2.0 * DAMPING_RATIO * np.sqrt(self.K)
+
     # --- state --------------------------------------------------------------------------
 
     def reset(self, q0: np.ndarray) -> None:

@@ -16,6 +16,7 @@ import numpy as np
 
 from taskdsl.spec.task_types import task_type
 from taskdsl.spec.units import si_unit
+from taskdsl.tasks.base import UNBOUNDED
 
 #: Parameters with a fixed unit, by name.
 _NAMED_UNITS = {
@@ -29,7 +30,6 @@ _NAMED_UNITS = {
 }
 #: Half width of a bound's slider around its value, per unit (the scale of a task's motion).
 _SPAN = {"m": 0.5, "rad": 1.0, "N": 20.0, "Nm": 10.0}
-_UNBOUNDED = 1e20
 TARGET = ".target"
 
 
@@ -88,7 +88,7 @@ def parameter_controls(manifest: dict[str, Any], params: np.ndarray) -> list[dic
         out = []
         for i, (value, label, unit) in enumerate(zip(values, labels, units, strict=True)):
             value = float(value)
-            bounded = math.isfinite(value) and abs(value) < _UNBOUNDED
+            bounded = math.isfinite(value) and abs(value) < UNBOUNDED
             lo, hi = _range(unit, kind, value) if bounded else (0.0, 0.0)
             out.append(
                 {
@@ -134,7 +134,7 @@ def parameter_controls(manifest: dict[str, Any], params: np.ndarray) -> list[dic
         controls.append(control)
         if task is not None and key == "max" and f"{task_name}.min" in by_name:
             lower = block(by_name[f"{task_name}.min"])[:, 0]
-            if np.array_equal(lower, values[:, 0]) and np.all(np.abs(lower) < _UNBOUNDED):
+            if np.array_equal(lower, values[:, 0]) and np.all(np.abs(lower) < UNBOUNDED):
                 controls.append(
                     {
                         "name": task_name + TARGET,

@@ -16,6 +16,7 @@ import numpy as np
 from taskdsl.errors import TaskdslError
 from taskdsl.sim import SimLog
 from taskdsl.studio.geoms import GeomPoses, scene_geometry
+from taskdsl.tasks.base import UNBOUNDED
 
 #: Points per plotted series sent to the page (the log is subsampled evenly to this).
 MAX_POINTS = 2000
@@ -24,7 +25,7 @@ MAX_POINTS = 2000
 def _series(a: np.ndarray, rows: np.ndarray) -> list[list[float | None]]:
     """Columns of ``a[rows]`` as JSON lists (unbounded and non-finite values as null)."""
     picked = np.asarray(a[rows], dtype=float).reshape(len(rows), -1)
-    return [[float(v) if math.isfinite(v) and abs(v) < 1e20 else None for v in col] for col in picked.T]
+    return [[float(v) if math.isfinite(v) and abs(v) < UNBOUNDED else None for v in col] for col in picked.T]
 
 
 class Replay:

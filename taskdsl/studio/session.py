@@ -25,12 +25,12 @@ import numpy as np
 from taskdsl.errors import SimulationError, TaskdslError
 from taskdsl.runtime import Controller
 from taskdsl.sim import ImpedanceArm, build_scene
-from taskdsl.sim.arm import DAMPING_RATIO
 from taskdsl.sim.loop import ImpedanceLoop
 from taskdsl.sim.scene import initial_configuration, scene_of
 from taskdsl.spec import Spec
 from taskdsl.studio.controls import TARGET, parameter_controls
 from taskdsl.studio.geoms import GeomPoses, scene_geometry
+from taskdsl.tasks.base import UNBOUNDED
 
 #: Simulated seconds per chunk of the C loop: one frame for the page per chunk (50 Hz).
 CHUNK_SECONDS = 0.02
@@ -484,12 +484,10 @@ class LiveSession:
 
 
 def _match_impedance(arm: ImpedanceArm, controller: Controller) -> None:
-    """The arm's joint stiffness K (and its damping) set to the controller's, in place: the
-    C loop reads these arrays."""
-    arm.K[:] = np.asarray(controller.parameter("controller.stiffness"), dtype=float).reshape(-1)
-    arm.damping_factor[:] = 2.0 * DAMPING_RATIO * np.sqrt(arm.K)
+    """The arm's joint stiffness K (and its damping) set to the controller's."""
+    arm.set_stiffness(controller.parameter("controller.stiffness"))
 
 
 def _finite(values: np.ndarray) -> list[float | None]:
-    """JSON numbers: unbounded sides (|v| >= 1e20) and non-finite values become null."""
-    return [float(v) if math.isfinite(v) and abs(v) < 1e20 else None for v in values]
+    """JSON numbers: unbounded sides (|v| >= UNBOUNDED) and non-finite values become null."""
+    return [float(v) if math.isfinite(v) and abs(v) < UNBOUNDED else None for v in values]
