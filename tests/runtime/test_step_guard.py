@@ -49,13 +49,15 @@ def assert_fallback(result) -> None:
 
 
 def header_codes(controller) -> dict[str, int]:
+    """The status codes the header names in its X-macro, each checked against its own #define
+    (the header also defines sizes and parameter offsets, which are not status codes)."""
     prefix = controller.manifest["prefix"].upper()
     header = (controller.folder / f"{controller.manifest['prefix']}.h").read_text()
-    return {
-        name: int(value)
-        for name, value in re.findall(rf"#define {prefix}_([A-Z_]+) \(?(-?\d+)\)?\n", header)
-        if name not in ("N", "NP", "NROWS", "NLEVELS")
-    }
+    (table,) = re.findall(rf"#define {prefix}_STATUS_CODES\(X\) (.*)\n", header)
+    codes = {name: int(value) for name, value in re.findall(r"X\(([A-Z_]+), \(?(-?\d+)\)?\)", table)}
+    defined = dict(re.findall(rf"#define {prefix}_([A-Z_]+) \(?(-?\d+)\)?\n", header))
+    assert all(int(defined[name]) == value for name, value in codes.items())
+    return codes
 
 
 def test_status_codes_agree_in_header_manifest_and_readme(compiled):
