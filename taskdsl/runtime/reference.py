@@ -22,6 +22,35 @@ import numpy as np
 from taskdsl.levels import SHIFT_TOL, Hierarchy, evaluate_problem
 
 METHODS = ("qpoases", "ipopt")
+_QPOASES_OPTIONS: dict[str, Any] = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
+
+
+class QpoasesQP:
+    """A dense QP of fixed size solved with CasADi's qpOASES, made afresh after a failed solve.
+
+    CasADi's qpOASES hot-starts from its previous problem and, once a solve failed ("TQ
+    factorisation"), refuses every later one ("Unable to perform homotopy as previous QP is
+    not solved"): a failed solve gets a fresh solver and one cold retry, so one hard state
+    does not fail the states after it.
+    """
+
+    def __init__(self, name: str, variables: int, constraints: int) -> None:
+        self._make = lambda: ca.conic(
+            name,
+            "qpoases",
+            {"h": ca.Sparsity.dense(variables, variables), "a": ca.Sparsity.dense(constraints, variables)},
+            _QPOASES_OPTIONS,
+        )
+        self._solver = self._make()
+
+    def solve(self, **arguments: Any) -> tuple[Any, bool]:
+        """The solution (``x`` ...) and whether qpOASES solved the problem."""
+        sol = self._solver(**arguments)
+        if self._solver.stats()["success"]:
+            return sol, True
+        self._solver = self._make()
+        sol = self._solver(**arguments)
+        return sol, bool(self._solver.stats()["success"])
 
 
 @dataclass(frozen=True)
@@ -48,32 +77,24 @@ class ReferenceSolver:
         n = self.hierarchy.n
         nvar = n + dim
         if self.method == "qpoases":
-            options: dict[str, Any] = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
-            return ca.conic(
-                "level", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows, nvar)}, options
-            )
+            return QpoasesQP("level", nvar, rows)
         x = ca.SX.sym("x", nvar)
         h = ca.SX.sym("h", nvar)  # diagonal of the Hessian
         c = ca.SX.sym("c", rows, nvar)
         problem = {"x": x, "p": ca.vertcat(h, ca.vec(c)), "f": 0.5 * ca.dot(h * x, x), "g": ca.mtimes(c, x)}
-        options = {
+        options: dict[str, Any] = {
             "print_time": False,
             "error_on_fail": False,
             "ipopt": {"print_level": 0, "tol": 1e-12, "sb": "yes"},
         }
         return ca.nlpsol("level", "ipopt", problem, options)
 
-    def _solve_level(self, index: int, rows: int, dim: int, arguments: dict[str, Any]) -> tuple[Any, bool]:
-        """One level's solve. CasADi's qpOASES hot-starts from its previous problem and, once
-        one solve failed ("TQ factorisation"), refuses every later one ("Unable to perform
-        homotopy as previous QP is not solved"): a failed level gets a fresh solver and one
-        cold retry, so one hard state does not fail the states after it."""
-        sol = self._solvers[index](**arguments)
-        if self._solvers[index].stats()["success"]:
-            return sol, True
-        self._solvers[index] = self._make_solver(rows, dim)
-        sol = self._solvers[index](**arguments)
-        return sol, bool(self._solvers[index].stats()["success"])
+    def _solve_level(self, index: int, arguments: dict[str, Any]) -> tuple[Any, bool]:
+        solver = self._solvers[index]
+        if isinstance(solver, QpoasesQP):
+            return solver.solve(**arguments)
+        sol = solver(**arguments)
+        return sol, bool(solver.stats()["success"])
 
     def solve(self, q, q_v, qdot_prev, params) -> ReferenceResult:
         h = self.hierarchy
@@ -101,7 +122,7 @@ class ReferenceSolver:
             else:
                 p = np.concatenate([hess, C.ravel(order="F")])
                 arguments = {"x0": np.zeros(n + k), "p": p, "lbg": lba, "ubg": uba}
-            sol, solved = self._solve_level(index, rows, k, {**arguments, "lbx": lbx, "ubx": ubx})
+            sol, solved = self._solve_level(index, {**arguments, "lbx": lbx, "ubx": ubx})
             if not solved:
                 return ReferenceResult(
                     np.clip(np.zeros(n), qdot_lower, qdot_upper), slack, level.index + 1, sigma, qdot_lower, qdot_upper

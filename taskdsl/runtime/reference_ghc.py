@@ -16,14 +16,11 @@ original (unscaled) form,
 
 from __future__ import annotations
 
-from typing import Any
-
-import casadi as ca
 import numpy as np
 
 from taskdsl.levels import Hierarchy, evaluate_problem
 from taskdsl.levels.ghc import ACTIVATION_SUFFIX, alpha_at, range_activation
-from taskdsl.runtime.reference import ReferenceResult
+from taskdsl.runtime.reference import QpoasesQP, ReferenceResult
 
 
 def generalized_projector(A: np.ndarray, row_alpha: np.ndarray, tolerance: float) -> tuple[np.ndarray, list[int]]:
@@ -63,10 +60,7 @@ class GhcReference:
         self.nt = len(hierarchy.tasks)
         n, rows = hierarchy.n, hierarchy.rows
         nvar = n * self.nt + rows
-        options: dict[str, Any] = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
-        self._solver = ca.conic(
-            "ghc", "qpoases", {"h": ca.Sparsity.dense(nvar, nvar), "a": ca.Sparsity.dense(rows + n, nvar)}, options
-        )
+        self._solver = QpoasesQP("ghc", nvar, rows + n)
         self._row_task = np.concatenate([[i] * t.dim for i, t in enumerate(hierarchy.tasks)]).astype(int)
         names = {p.name for p in hierarchy.parameters.parameters}
         # Per row: (task name, index in the task) of range rows (they have a buffer), else None.
@@ -130,8 +124,8 @@ class GhcReference:
         lba, uba = np.where(lba <= -1e20, -np.inf, lba), np.where(uba >= 1e20, np.inf, uba)
         weights = np.concatenate([level.weights for level in h.levels])
         hess = np.diag(np.concatenate([np.full(n * nt, rho), weights]))
-        sol = self._solver(h=hess, g=np.zeros(nvar), a=C, lba=lba, uba=uba)
-        if not self._solver.stats()["success"]:
+        sol, solved = self._solver.solve(h=hess, g=np.zeros(nvar), a=C, lba=lba, uba=uba)
+        if not solved:
             return ReferenceResult(
                 np.clip(np.zeros(n), data.qdot_lower, data.qdot_upper),
                 np.zeros(rows),

@@ -16,13 +16,11 @@ compiled code; :func:`lexicographic_costs` gives the quantity both must minimize
 
 from __future__ import annotations
 
-from typing import Any
-
 import casadi as ca
 import numpy as np
 
 from taskdsl.levels import SHIFT_TOL, Hierarchy, ProblemData, evaluate_problem
-from taskdsl.runtime.reference import ReferenceResult
+from taskdsl.runtime.reference import QpoasesQP, ReferenceResult
 
 SATISFIED_TOL = 1e-8  # as in the generated C
 
@@ -49,20 +47,8 @@ class HqpReference:
 
     def __init__(self, hierarchy: Hierarchy) -> None:
         self.hierarchy = hierarchy
-        options: dict[str, Any] = {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
         n = hierarchy.n
-        self._solvers = [
-            ca.conic(
-                "hqp_level",
-                "qpoases",
-                {
-                    "h": ca.Sparsity.dense(n + lv.dim, n + lv.dim),
-                    "a": ca.Sparsity.dense(lv.offset + lv.dim, n + lv.dim),
-                },
-                options,
-            )
-            for lv in hierarchy.levels
-        ]
+        self._solvers = [QpoasesQP("hqp_level", n + lv.dim, lv.offset + lv.dim) for lv in hierarchy.levels]
 
     def solve(self, q, q_v, qdot_prev, params) -> ReferenceResult:
         h = self.hierarchy
@@ -83,7 +69,7 @@ class HqpReference:
             uba = np.concatenate([fixed_upper[: level.offset], upper[own]])
             lba, uba = np.where(lba <= -1e20, -np.inf, lba), np.where(uba >= 1e20, np.inf, uba)
             hess = np.diag(np.concatenate([np.full(n, rho), np.asarray(level.weights)]))
-            sol = solver(
+            sol, solved = solver.solve(
                 h=hess,
                 g=np.zeros(n + k),
                 a=C,
@@ -92,7 +78,7 @@ class HqpReference:
                 lbx=np.concatenate([qdot_lower, np.full(k, -np.inf)]),
                 ubx=np.concatenate([qdot_upper, np.full(k, np.inf)]),
             )
-            if not solver.stats()["success"]:
+            if not solved:
                 return ReferenceResult(
                     np.clip(np.zeros(n), qdot_lower, qdot_upper),
                     slack,
