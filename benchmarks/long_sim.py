@@ -26,14 +26,14 @@ Checks, written to ``benchmarks/results/long_sim.json`` with the measured values
 * Table II: in the last second of every contact phase the measured contact force fx is
   within the force task's window (5-10 N, 1 N of margin), and in the last second of every
   release phase it is below 0.5 N (the tool is off the wall);
-* memory flat, sampled every simulated second after the first 10 % of the run (imports,
-  log allocation, warm-up): the Python heap (tracemalloc: every object and numpy array
-  allocated) grows by at most :data:`PYTHON_HEAP_GROWTH_LIMIT_KB`, and the resident set
-  size by at most :data:`RSS_BYTES_PER_STEP_LIMIT` bytes per step. The simulation log and
-  the loop's rows are allocated and filled up front (every page mapped before the run;
-  ``np.zeros`` would map them as rows are written), so nothing should grow. The compiled
-  step itself allocates nothing
-  (tests/codegen/test_no_allocation.py).
+* memory flat, sampled every half simulated second after the first 10 % of the run
+  (imports, log allocation, warm-up): the Python heap (tracemalloc: every object and numpy
+  array allocated) grows by at most :data:`PYTHON_HEAP_GROWTH_LIMIT_KB`, and the resident
+  set size steadily (in both halves of the settled run, see :func:`memory_figures`) by at
+  most :data:`RSS_BYTES_PER_STEP_LIMIT` bytes per step. The simulation log and the loop's
+  rows are allocated and filled up front (every page mapped before the run; ``np.zeros``
+  would map them as rows are written), so nothing should grow. The compiled step itself
+  allocates nothing (tests/codegen/test_no_allocation.py).
 
 ``tests/sim/test_long_run.py`` runs the same checks for 20 s in CI.
 
@@ -91,7 +91,7 @@ RELEASE_FORCE_MIN = -1000.0  # N: the force window while released (no contact re
 # time, so this is margin for the allocator; anything kept per step would exceed it.
 RSS_BYTES_PER_STEP_LIMIT = 128
 PYTHON_HEAP_GROWTH_LIMIT_KB = 256  # tracemalloc: objects and arrays allocated once the run has settled
-SAMPLE_EVERY = 1.0  # s of simulated time between RSS samples
+SAMPLE_EVERY = 0.5  # s of simulated time between RSS samples (a 20 s run's settled halves then span a window each)
 SHORT_RUN = 10.0  # s: the reference run of --memory
 LONG_RUN = 3600.0  # s: the long run of --memory
 
@@ -224,20 +224,36 @@ def memory_figures(rss: list[tuple[float, int]], heap: list[tuple[float, int]], 
     """Growth of the resident set and of the Python heap after the first 10 % of the run, or
     after the log's second window is written if that comes later (the windows' buffers are
     allocated and the allocator settles over the first two, then they are reused: a 20 s run
-    would otherwise count that as growth, as one fresh-venv CI run did)."""
+    would otherwise count that as growth, as one fresh-venv CI run did).
+
+    The resident set's steady growth per step is the smaller of its two halves' (each at least
+    a window long, else the whole settled part): a leak grows in both, but glibc's main heap
+    can also grow once, at any window's write, by the CSV block's temporary (133 columns x 2048
+    rows, 2.1 MB) when the free space it had is split by then, and keeps it: 2 of 48 20 s runs
+    (+2.2 MB at the third write, 436-508 B/step over the settled part, flat before and after).
+    """
     settle = max(0.1 * duration, (2 * WINDOW_STEPS + 1) / rate + 1.0)
 
-    def growth(samples):
-        settled = [(t, kb) for t, kb in samples if t >= settle]
-        return (settled[-1][1] - settled[0][1], settled[-1][0] - settled[0][0]) if len(settled) >= 2 else (0, 0.0)
+    def settled(samples):
+        return [(t, kb) for t, kb in samples if t >= settle]
 
-    rss_kb_grown, span = growth(rss)
-    heap_kb_grown, _ = growth(heap)
-    per_step = 1024 * rss_kb_grown / max(span * rate, 1.0)
+    def growth(samples):  # (kB, s) from the first sample to the last
+        return (samples[-1][1] - samples[0][1], samples[-1][0] - samples[0][0]) if len(samples) >= 2 else (0, 0.0)
+
+    settled_rss = settled(rss)
+    rss_kb_grown, _ = growth(settled_rss)
+    heap_kb_grown, _ = growth(settled(heap))
+    middle = len(settled_rss) // 2
+    halves = [growth(settled_rss[: middle + 1]), growth(settled_rss[middle:])]
+    if min(span for _, span in halves) < WINDOW_STEPS / rate:  # a half could miss a window's write
+        halves = [growth(settled_rss)]
+    per_step_by_half = [1024 * kb / max(span * rate, 1.0) for kb, span in halves]
+    per_step = min(per_step_by_half)
     return {
         "rss_samples_kb": [[round(t, 3), kb] for t, kb in rss],
         "python_heap_samples_kb": [[round(t, 3), kb] for t, kb in heap],
         "rss_growth_after_10_percent_mb": round(rss_kb_grown / 1024, 3),
+        "rss_growth_bytes_per_step_by_half": [round(b, 1) for b in per_step_by_half],
         "rss_growth_bytes_per_step": round(per_step, 1),
         "python_heap_growth_after_10_percent_kb": heap_kb_grown,
         "rss_flat": per_step <= RSS_BYTES_PER_STEP_LIMIT,

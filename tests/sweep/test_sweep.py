@@ -115,10 +115,17 @@ def test_results_identical_serial_two_local_workers_and_a_dask_cluster(tmp_path,
     assert (serial / "summary.png").stat().st_size > 10_000
 
 
+def runs_on(observer, address: str) -> set[int]:
+    """The sweep runs (not the shared-argument tasks) the scheduler has given the worker at ``address``."""
+    keys = (str(k).split("-") for k in observer.processing().get(address, []))
+    return {int(parts[2]) for parts in keys if parts[:2] == ["taskdsl", "run"] and parts[2].isdigit()}
+
+
 def test_a_worker_killed_mid_sweep_loses_no_run(tmp_path, make_cluster):
     from distributed import Client
 
     cluster = make_cluster(2)
+    victim = cluster.workers[0].pid
     out = tmp_path / "killed"
     argv = [str(TASKDSL), "sweep", str(TABLE2), "--set", "reach.gain=0.5:3:8", "--duration", "1.5",
             "--scheduler", cluster.address, "--out", str(out)]  # fmt: skip
@@ -127,15 +134,22 @@ def test_a_worker_killed_mid_sweep_loses_no_run(tmp_path, make_cluster):
     with Client(cluster.address, timeout="30s") as observer:
         victim_address = next(a for a, w in observer.scheduler_info()["workers"].items() if w["name"] == "w0")
         deadline = time.monotonic() + 120
-        in_flight: list[int] = []
-        while time.monotonic() < deadline and not in_flight:
-            # A run on the victim right now, after at least one finished: the kill lands mid-sweep.
-            if journal.exists() and journal.read_text().count("\n") >= 1:
-                keys = observer.processing().get(victim_address, [])
-                in_flight = [int(str(k).split("-")[2]) for k in keys if str(k).startswith("taskdsl-run-")]
+        # Mid-sweep (a run has finished), wait for a run given to the victim after that: it
+        # starts now or queues behind one that just started, so the victim is busy for a
+        # whole run (about 0.1 s). The runs it held at the first journal line may be about
+        # to finish and be gathered from it before the kill lands.
+        while time.monotonic() < deadline and not (journal.exists() and journal.read_text().count("\n") >= 1):
             time.sleep(0.01)
+        held = runs_on(observer, victim_address)
+        while time.monotonic() < deadline and not runs_on(observer, victim_address) - held:
+            time.sleep(0.01)
+        # Frozen, the victim finishes nothing more; the pause lets the scheduler take in what
+        # it sent before, so the runs it holds now are the ones the kill takes.
+        os.killpg(victim, signal.SIGSTOP)
+        time.sleep(0.2)
+        in_flight = runs_on(observer, victim_address)
         assert in_flight, sweep.communicate(timeout=60)
-        os.killpg(cluster.workers[0].pid, signal.SIGKILL)
+        os.killpg(victim, signal.SIGKILL)
         cluster.workers[0].wait(timeout=20)
     stdout, stderr = sweep.communicate(timeout=240)
     assert sweep.returncode == 0, stderr
