@@ -114,6 +114,37 @@ def _renamed(function: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, inputs, function.call(inputs), function.name_in(), function.name_out(), {"cse": True})
 
 
+# CasADi (3.8.2, pinned) writes its scalar helpers (casadi_sq, casadi_fmax, ...) as global
+# functions, which the library's -fPIC build does not inline (another library could interpose
+# them), and for C99 its casadi_fmax/fmin call libm's fmax/fmin: ~10 instructions a call, and
+# the joint and task bounds make ~200 calls a step. Static, they inline, and the min and max
+# are written out as libm computes them (a NaN test and maxsd/minsd on x86-64): the Table II
+# kernel: 8,300 -> 6,400 instructions a step, the same results (tests/codegen/test_kernel_helpers.py).
+_CASADI_HELPER = re.compile(r"^casadi_real (casadi_\w+)\(", re.MULTILINE)
+_CASADI_LIBM_MIN_MAX = """casadi_real casadi_{name}(casadi_real x, casadi_real y) {{
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x{op}y ? x : y;
+#else
+  return {name}(x, y);
+#endif
+}}
+"""
+# fmax/fmin as libm computes them: x where y is NaN, else the larger/smaller, y on a tie (glibc
+# x86-64's results bit for bit, signed zeros included; C99 leaves the sign of a zero result open).
+_INLINE_MIN_MAX = """static casadi_real casadi_{name}(casadi_real x, casadi_real y) {{
+  return isnan(y) ? x : (x{op}y ? x : y);
+}}
+"""
+
+
+def inline_casadi_helpers(source: str) -> str:
+    """CasADi-generated C with its scalar helpers static and fmax/fmin written out (see above)."""
+    for name, op in (("fmax", ">"), ("fmin", "<")):
+        source = source.replace(_CASADI_LIBM_MIN_MAX.format(name=name, op=op), _INLINE_MIN_MAX.format(name=name, op=op))
+    return _CASADI_HELPER.sub(r"static casadi_real \1(", source)
+
+
 def _c_list(values) -> str:
     values = list(values)
     return ", ".join(repr(float(v)) for v in values) if values else "0"
@@ -351,6 +382,8 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     generator.add(problem)
     generator.add(initial)
     generator.generate(str(folder) + "/")
+    source = folder / f"{prefix}_problem.c"
+    source.write_text(inline_casadi_helpers(source.read_text()))
     for name in (f"{prefix}_problem.c", f"{prefix}_problem.h"):
         path = folder / name
         path.write_text(f"/* {stamp} */\n" + path.read_text())

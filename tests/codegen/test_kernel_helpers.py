@@ -1,0 +1,139 @@
+"""CasADi's scalar helpers in the generated kernel: static, with fmax/fmin written out inline
+(taskdsl.codegen.emit.inline_casadi_helpers), and the kernel's results unchanged by it.
+
+Each test compiles the kernel as CasADi writes it and as taskdsl emits it, with the library's
+flags, and compares their outputs on the same inputs: bit for bit on x86-64 (where the
+inline min/max are glibc's results exactly, signed zeros included), as values (NaN equal to
+NaN, -0 to +0) elsewhere, where C99 leaves the sign of a zero min/max open.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from taskdsl import pipeline
+from taskdsl.codegen.build import CFLAGS, compiler
+from taskdsl.codegen.emit import c_prefix, inline_casadi_helpers
+from tests.conftest import SPECS
+
+TABLE2 = SPECS / "table2_point_to_point.yaml"
+DBL_MAX = sys.float_info.max
+SPECIAL = [0.0, -0.0, 1.0, -1.0, 5e-324, -5e-324, 1e-300, 1e20, -1e20, 1e30, -1e30, 1e300, -1e300, DBL_MAX, -DBL_MAX]
+NON_FINITE = [np.inf, -np.inf, np.nan, -np.nan]
+
+
+class Kernel:
+    """A CasADi-generated function compiled into a shared library and called through ctypes."""
+
+    def __init__(self, function: ca.Function, source: str, folder: Path) -> None:
+        folder.mkdir(parents=True)
+        (folder / "kernel.c").write_text(source)
+        library = folder / "kernel.so"
+        subprocess.run(
+            [compiler(), *CFLAGS, "-shared", str(folder / "kernel.c"), "-o", str(library), "-lm"],
+            check=True,
+            capture_output=True,
+        )
+        self._call = getattr(ctypes.CDLL(str(library)), function.name())
+        self._function = function
+
+    def __call__(self, inputs: list[np.ndarray]) -> list[np.ndarray]:
+        f = self._function
+        inputs = [np.ascontiguousarray(x, dtype=float) for x in inputs]
+        outputs = [np.full(f.nnz_out(i), 7.0) for i in range(f.n_out())]
+        double_p = ctypes.POINTER(ctypes.c_double)
+        arg = (double_p * max(f.sz_arg(), 1))(*[x.ctypes.data_as(double_p) for x in inputs])
+        res = (double_p * max(f.sz_res(), 1))(*[y.ctypes.data_as(double_p) for y in outputs])
+        iw = (ctypes.c_longlong * max(f.sz_iw(), 1))()
+        w = (ctypes.c_double * max(f.sz_w(), 1))()
+        assert self._call(arg, res, iw, w, 0) == 0
+        return outputs
+
+
+def generated(function: ca.Function) -> str:
+    generator = ca.CodeGenerator(f"{function.name()}.c")
+    generator.add(function)
+    return generator.dump()
+
+
+def assert_same_results(expected: list[np.ndarray], actual: list[np.ndarray]) -> None:
+    """Equal values, NaN where NaN; on x86-64 the same bits too (but a NaN's sign and payload:
+    which operand's NaN an operation passes on is open, and the compiler may swap the
+    operands of a product)."""
+    for want, got in zip(expected, actual, strict=True):
+        np.testing.assert_array_equal(got, want)
+        if platform.machine() in ("x86_64", "AMD64"):
+            numbers = ~np.isnan(want)
+            np.testing.assert_array_equal(got[numbers].view(np.uint64), want[numbers].view(np.uint64))
+
+
+def both_kernels(function: ca.Function, folder: Path) -> tuple[Kernel, Kernel, str]:
+    source = generated(function)
+    inlined = inline_casadi_helpers(source)
+    return Kernel(function, source, folder / "casadi"), Kernel(function, inlined, folder / "inlined"), inlined
+
+
+def test_inline_min_max_give_libm_results_on_every_input(tmp_path):
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    function = ca.Function(
+        "min_max",
+        [x, y],
+        [ca.fmax(x, y), ca.fmin(x, y), ca.fmax(x, 0), ca.fmin(x, 1e15), ca.fmin(ca.fmax(x, -1e20), y), x * x],
+        {"cse": True},
+    )
+    casadi_kernel, inlined_kernel, source = both_kernels(function, tmp_path)
+    assert "return fmax(x, y)" not in source and "return fmin(x, y)" not in source
+    assert "static casadi_real casadi_fmax(" in source and "static casadi_real casadi_sq(" in source
+    values = [*SPECIAL, *NON_FINITE, *np.random.default_rng(0).normal(size=20)]
+    for a in values:
+        for b in values:
+            inputs = [np.array([a]), np.array([b])]
+            assert_same_results(casadi_kernel(inputs), inlined_kernel(inputs))
+
+
+@pytest.fixture(scope="module")
+def table2_problem() -> tuple[ca.Function, np.ndarray]:
+    spec = pipeline.load(TABLE2)
+    robot, kinematics = pipeline.bind(spec)
+    hierarchy = pipeline.lower(spec, robot, kinematics)
+    problem = hierarchy.problem
+    inputs = problem.sx_in()
+    named = ca.Function(f"{c_prefix(hierarchy.name)}_problem", inputs, problem.call(inputs), {"cse": True})
+    return named, hierarchy.parameters.defaults()
+
+
+def test_table2_kernel_gives_the_same_results_with_inline_helpers(table2_problem, tmp_path):
+    """Random and hostile states (huge, tiny, signed zeros, the unbounded threshold; a few
+    non-finite) through the Table II kernel: joint bounds, task bounds, rho unchanged."""
+    problem, defaults = table2_problem
+    casadi_kernel, inlined_kernel, source = both_kernels(problem, tmp_path)
+    assert "casadi_fmax(" in source and "return fmax(x, y)" not in source
+    rng = np.random.default_rng(1)
+    sizes = [problem.nnz_in(i) for i in range(problem.n_in())]
+    for trial in range(600):
+        inputs = [rng.uniform(-3, 3, size) for size in sizes[:-1]]
+        inputs.append(defaults * rng.choice([1.0, 0.5, 2.0, -1.0, 0.0], defaults.size))
+        hostile = SPECIAL + (NON_FINITE if trial % 10 == 0 else [])
+        for x in inputs:
+            mask = rng.random(x.size) < 0.15
+            x[mask] = rng.choice(hostile, int(mask.sum()))
+        assert_same_results(casadi_kernel(inputs), inlined_kernel(inputs))
+
+
+def test_compile_output_kernel_has_its_helpers_inline(tmp_path):
+    folder = tmp_path / "table2"
+    pipeline.compile(TABLE2, folder)
+    prefix = c_prefix(pipeline.load(TABLE2).name)
+    source = (folder / f"{prefix}_problem.c").read_text()
+    for name in ("sq", "fmax", "fmin"):
+        assert f"\nstatic casadi_real casadi_{name}(" in source, name
+    assert "\ncasadi_real casadi_" not in source  # no helper left global (called out of line under -fPIC)
+    assert "return fmax(" not in source and "return fmin(" not in source  # no libm call
