@@ -382,11 +382,10 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     generator.add(problem)
     generator.add(initial)
     generator.generate(str(folder) + "/")
-    source = folder / f"{prefix}_problem.c"
-    source.write_text(inline_casadi_helpers(source.read_text()))
     for name in (f"{prefix}_problem.c", f"{prefix}_problem.h"):
         path = folder / name
-        path.write_text(f"/* {stamp} */\n" + path.read_text())
+        text = path.read_text()
+        path.write_text(f"/* {stamp} */\n" + (inline_casadi_helpers(text) if name.endswith(".c") else text))
 
     weights = [w for level in hierarchy.levels for w in level.weights]
     # The task data struct of the C core, one member per output of the problem function.
