@@ -701,8 +701,9 @@ def _issue16_section(s: dict, baseline: dict | None) -> list[str]:
         "",
         "The 'before' column is the run kept with `run.py --baseline` "
         + (
-            f"on {bm.get('cpu')}, {bm.get('cores')} cores, shared with {bm.get('shared_with_other_jobs', 'n/a')} "
-            f"other jobs, load average {bm.get('load_average')}"
+            f"on {bm.get('cpu')}, {bm.get('cores')} cores"
+            + (f", shared with {shared} other jobs" if (shared := bm.get("shared_with_other_jobs")) is not None else "")
+            + f", load average {bm.get('load_average')}"
             if baseline
             else "(none yet)"
         )
