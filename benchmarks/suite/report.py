@@ -553,14 +553,13 @@ def _readme(s: dict, history: list[dict]) -> None:
     header = " | ".join(
         f"run {h['machine']['date']} ({h['machine']['cpu']}){' (quick)' if h['quick'] else ''}" for h in runs
     )
-    shared = m.get("shared_with_other_jobs")
     lines = [
         "# Benchmark results",
         "",
         "Written by `python benchmarks/run.py` (DO NOT EDIT by hand). Latest run on "
         f"**{m['cpu']}, {m['cores']} cores**, {m['date']}, load average {m['load_average']} "
         "(a shared 2-core VM"
-        + (f", shared with {shared} other jobs during the run" if shared is not None else "")
+        + _shared_with(m, " during the run")
         + ": figures are noisy; each run's ratios are taken within that run).",
         "",
         "![summary](summary.png)",
@@ -691,6 +690,12 @@ def _marked_sections(text: str) -> list[str]:
     return [part for match in MARKED_SECTION.finditer(text) for part in ("", match.group(0))]
 
 
+def _shared_with(machine: dict, when: str = "") -> str:
+    """', shared with N other jobs' from a run's machine record, or nothing if N was not given."""
+    shared = machine.get("shared_with_other_jobs")
+    return f", shared with {shared} other jobs{when}" if shared is not None else ""
+
+
 def _issue16_section(s: dict, baseline: dict | None) -> list[str]:
     """Issue 16's goals: the baseline run (before the solver work), this run, the target."""
     before = {g["key"]: g for g in (baseline or {}).get("issue16", [])}
@@ -702,7 +707,7 @@ def _issue16_section(s: dict, baseline: dict | None) -> list[str]:
         "The 'before' column is the run kept with `run.py --baseline` "
         + (
             f"on {bm.get('cpu')}, {bm.get('cores')} cores"
-            + (f", shared with {shared} other jobs" if (shared := bm.get("shared_with_other_jobs")) is not None else "")
+            + _shared_with(bm)
             + f", load average {bm.get('load_average')}"
             if baseline
             else "(none yet)"
