@@ -21,7 +21,7 @@ import pytest
 
 from taskdsl import pipeline
 from taskdsl.codegen.build import CFLAGS, compiler
-from taskdsl.codegen.emit import c_prefix, inline_casadi_helpers
+from taskdsl.codegen.emit import _renamed, c_prefix, inline_casadi_helpers
 from tests.conftest import SPECS
 
 TABLE2 = SPECS / "table2_point_to_point.yaml"
@@ -104,9 +104,7 @@ def table2_problem() -> tuple[ca.Function, np.ndarray]:
     spec = pipeline.load(TABLE2)
     robot, kinematics = pipeline.bind(spec)
     hierarchy = pipeline.lower(spec, robot, kinematics)
-    problem = hierarchy.problem
-    inputs = problem.sx_in()
-    named = ca.Function(f"{c_prefix(hierarchy.name)}_problem", inputs, problem.call(inputs), {"cse": True})
+    named = _renamed(hierarchy.problem, f"{c_prefix(hierarchy.name)}_problem")  # as emit_sources names it
     return named, hierarchy.parameters.defaults()
 
 
