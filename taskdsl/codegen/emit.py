@@ -145,6 +145,70 @@ def inline_casadi_helpers(source: str) -> str:
     return _CASADI_HELPER.sub(r"static casadi_real \1(", source)
 
 
+# CasADi tests the argument or result pointer for NULL at each read and write (its convention:
+# a NULL argument reads as zeros, a NULL result is not written): ~640 tests in the Table II
+# kernel, 4% of its time in a step that passes every pointer. The bodies drop the tests; the
+# exported entry keeps the convention: zeros for a NULL argument, and for a NULL result the
+# work vector past the function's own work (its _work counts it).
+_KERNEL_SIGNATURE = r"\(const casadi_real\*\* arg, casadi_real\*\* res, casadi_int\* iw, casadi_real\* w, int mem\)"
+_KERNEL_BODY = re.compile(
+    r"^(static int (casadi_f\d+)" + _KERNEL_SIGNATURE + r" \{\n)(.*?)^\}\n", re.MULTILINE | re.DOTALL
+)
+_KERNEL_ENTRY = re.compile(
+    r"^(CASADI_SYMBOL_EXPORT int (\w+)" + _KERNEL_SIGNATURE + r"\{\n)"
+    r"  return (casadi_f\d+)\(arg, res, iw, w, mem\);\n\}",
+    re.MULTILINE,
+)
+_KERNEL_WORK = re.compile(
+    r"^(CASADI_SYMBOL_EXPORT int (\w+)_work(?:_bytes)?\(.*?\*sz_w = )(\d+)", re.MULTILINE | re.DOTALL
+)
+_CHECKED_ARGUMENT = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_CHECKED_RESULT = re.compile(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)")
+
+
+def kernel_work_size(function: ca.Function) -> int:
+    """Entries of w to give the emitted ``function`` (:func:`unchecked_kernels`): its own, then
+    room for a NULL result."""
+    return function.sz_w() + _largest_result(function)
+
+
+def _largest_result(function: ca.Function) -> int:
+    return max((function.nnz_out(i) for i in range(function.n_out())), default=0)
+
+
+def unchecked_kernels(source: str, functions: list[ca.Function]) -> str:
+    """CasADi-generated C whose function bodies read and write without NULL tests (see above)."""
+    by_name = {function.name(): function for function in functions}
+    own_work: dict[str, int] = {}  # as the C counts it (its locals are not in w)
+
+    def work(match: re.Match) -> str:
+        name, own = match.group(2), int(match.group(3))
+        own_work.setdefault(name, own)
+        return f"{match.group(1)}{own + _largest_result(by_name[name])}"
+
+    def body(match: re.Match) -> str:
+        code = _CHECKED_RESULT.sub(r"\2", _CHECKED_ARGUMENT.sub(r"arg[\1][\2]", match.group(3)))
+        return f"{match.group(1)}{code}}}\n"
+
+    def entry(match: re.Match) -> str:
+        function = by_name[match.group(2)]
+        n_in, n_out = function.n_in(), function.n_out()
+        zeros = max((function.nnz_in(i) for i in range(n_in)), default=0)
+        return (
+            f"{match.group(1)}"
+            f"  static const casadi_real zeros[{max(zeros, 1)}] = {{0}};\n"
+            f"  const casadi_real* given[{max(n_in, 1)}];\n"
+            f"  casadi_real* kept[{max(n_out, 1)}];\n"
+            "  int i;\n"
+            f"  for (i = 0; i < {n_in}; i++) given[i] = arg[i] ? arg[i] : zeros;\n"
+            f"  for (i = 0; i < {n_out}; i++) kept[i] = res[i] ? res[i] : w + {own_work[match.group(2)]};\n"
+            f"  return {match.group(3)}(given, kept, iw, w, mem);\n}}"
+        )
+
+    source = _KERNEL_WORK.sub(work, source)
+    return _KERNEL_ENTRY.sub(entry, _KERNEL_BODY.sub(body, source))
+
+
 def _c_list(values) -> str:
     values = list(values)
     return ", ".join(repr(float(v)) for v in values) if values else "0"
@@ -385,7 +449,9 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     for name in (f"{prefix}_problem.c", f"{prefix}_problem.h"):
         path = folder / name
         text = path.read_text()
-        path.write_text(f"/* {stamp} */\n" + (inline_casadi_helpers(text) if name.endswith(".c") else text))
+        if name.endswith(".c"):
+            text = unchecked_kernels(inline_casadi_helpers(text), [problem, initial])
+        path.write_text(f"/* {stamp} */\n" + text)
 
     weights = [w for level in hierarchy.levels for w in level.weights]
     # The task data struct of the C core, one member per output of the problem function.
@@ -431,11 +497,11 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "sz_arg": problem.sz_arg(),
         "sz_res": problem.sz_res(),
         "sz_iw": problem.sz_iw(),
-        "sz_w": problem.sz_w(),
+        "sz_w": kernel_work_size(problem),
         "sz_arg_initial": initial.sz_arg(),
         "sz_res_initial": initial.sz_res(),
         "sz_iw_initial": initial.sz_iw(),
-        "sz_w_initial": initial.sz_w(),
+        "sz_w_initial": kernel_work_size(initial),
         "q0": _c_list(example_start(hierarchy, start)),
         "q0_from_scene": start is not None,
         "daqp_sources": sorted(path.name for path in (codegen_dir() / "third_party" / "daqp" / "src").glob("*.c")),

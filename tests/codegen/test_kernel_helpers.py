@@ -1,5 +1,6 @@
 """CasADi's scalar helpers in the generated kernel: static, with fmax/fmin written out inline
-(taskdsl.codegen.emit.inline_casadi_helpers), and the kernel's results unchanged by it.
+(taskdsl.codegen.emit.inline_casadi_helpers), its bodies without NULL tests
+(taskdsl.codegen.emit.unchecked_kernels), and the kernel's results unchanged by either.
 
 Each test compiles the kernel as CasADi writes it and as taskdsl emits it, with the library's
 flags, and compares their outputs on the same inputs: bit for bit on x86-64 (where the
@@ -21,7 +22,7 @@ import pytest
 
 from taskdsl import pipeline
 from taskdsl.codegen.build import CFLAGS, compiler
-from taskdsl.codegen.emit import _renamed, c_prefix, inline_casadi_helpers
+from taskdsl.codegen.emit import _renamed, c_prefix, inline_casadi_helpers, kernel_work_size, unchecked_kernels
 from tests.conftest import SPECS
 
 TABLE2 = SPECS / "table2_point_to_point.yaml"
@@ -33,7 +34,7 @@ NON_FINITE = [np.inf, -np.inf, np.nan, -np.nan]
 class Kernel:
     """A CasADi-generated function compiled into a shared library and called through ctypes."""
 
-    def __init__(self, function: ca.Function, source: str, folder: Path) -> None:
+    def __init__(self, function: ca.Function, source: str, folder: Path, work: int | None = None) -> None:
         folder.mkdir(parents=True)
         (folder / "kernel.c").write_text(source)
         library = folder / "kernel.so"
@@ -44,16 +45,20 @@ class Kernel:
         )
         self._call = getattr(ctypes.CDLL(str(library)), function.name())
         self._function = function
+        self._work = function.sz_w() if work is None else work
 
-    def __call__(self, inputs: list[np.ndarray]) -> list[np.ndarray]:
+    def __call__(self, inputs: list[np.ndarray | None], skipped: frozenset[int] = frozenset()) -> list[np.ndarray]:
+        """The outputs at ``inputs`` (None: a NULL argument); ``skipped`` outputs get a NULL
+        result pointer and come back as they went in (all 7.0)."""
         f = self._function
-        inputs = [np.ascontiguousarray(x, dtype=float) for x in inputs]
+        inputs = [None if x is None else np.ascontiguousarray(x, dtype=float) for x in inputs]
         outputs = [np.full(f.nnz_out(i), 7.0) for i in range(f.n_out())]
         double_p = ctypes.POINTER(ctypes.c_double)
-        arg = (double_p * max(f.sz_arg(), 1))(*[x.ctypes.data_as(double_p) for x in inputs])
-        res = (double_p * max(f.sz_res(), 1))(*[y.ctypes.data_as(double_p) for y in outputs])
+        pointer = lambda x: double_p() if x is None else x.ctypes.data_as(double_p)  # noqa: E731
+        arg = (double_p * max(f.sz_arg(), 1))(*[pointer(x) for x in inputs])
+        res = (double_p * max(f.sz_res(), 1))(*[pointer(None if i in skipped else y) for i, y in enumerate(outputs)])
         iw = (ctypes.c_longlong * max(f.sz_iw(), 1))()
-        w = (ctypes.c_double * max(f.sz_w(), 1))()
+        w = (ctypes.c_double * max(self._work, 1))()
         assert self._call(arg, res, iw, w, 0) == 0
         return outputs
 
@@ -77,8 +82,9 @@ def assert_same_results(expected: list[np.ndarray], actual: list[np.ndarray]) ->
 
 def both_kernels(function: ca.Function, folder: Path) -> tuple[Kernel, Kernel, str]:
     source = generated(function)
-    inlined = inline_casadi_helpers(source)
-    return Kernel(function, source, folder / "casadi"), Kernel(function, inlined, folder / "inlined"), inlined
+    emitted = unchecked_kernels(inline_casadi_helpers(source), [function])  # as emit_sources writes it
+    work = kernel_work_size(function)
+    return Kernel(function, source, folder / "casadi"), Kernel(function, emitted, folder / "emitted", work), emitted
 
 
 def test_inline_min_max_give_libm_results_on_every_input(tmp_path):
@@ -89,14 +95,14 @@ def test_inline_min_max_give_libm_results_on_every_input(tmp_path):
         [ca.fmax(x, y), ca.fmin(x, y), ca.fmax(x, 0), ca.fmin(x, 1e15), ca.fmin(ca.fmax(x, -1e20), y), x * x],
         {"cse": True},
     )
-    casadi_kernel, inlined_kernel, source = both_kernels(function, tmp_path)
+    casadi_kernel, emitted_kernel, source = both_kernels(function, tmp_path)
     assert "return fmax(x, y)" not in source and "return fmin(x, y)" not in source
     assert "static casadi_real casadi_fmax(" in source and "static casadi_real casadi_sq(" in source
     values = [*SPECIAL, *NON_FINITE, *np.random.default_rng(0).normal(size=20)]
     for a in values:
         for b in values:
             inputs = [np.array([a]), np.array([b])]
-            assert_same_results(casadi_kernel(inputs), inlined_kernel(inputs))
+            assert_same_results(casadi_kernel(inputs), emitted_kernel(inputs))
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +118,7 @@ def test_table2_kernel_gives_the_same_results_with_inline_helpers(table2_problem
     """Random and hostile states (huge, tiny, signed zeros, the unbounded threshold; a few
     non-finite) through the Table II kernel: joint bounds, task bounds, rho unchanged."""
     problem, defaults = table2_problem
-    casadi_kernel, inlined_kernel, source = both_kernels(problem, tmp_path)
+    casadi_kernel, emitted_kernel, source = both_kernels(problem, tmp_path)
     assert "casadi_fmax(" in source and "return fmax(x, y)" not in source
     rng = np.random.default_rng(1)
     sizes = [problem.nnz_in(i) for i in range(problem.n_in())]
@@ -123,7 +129,28 @@ def test_table2_kernel_gives_the_same_results_with_inline_helpers(table2_problem
         for x in inputs:
             mask = rng.random(x.size) < 0.15
             x[mask] = rng.choice(hostile, int(mask.sum()))
-        assert_same_results(casadi_kernel(inputs), inlined_kernel(inputs))
+        assert_same_results(casadi_kernel(inputs), emitted_kernel(inputs))
+
+
+def test_table2_kernel_keeps_casadis_null_convention(table2_problem, tmp_path):
+    """The emitted bodies read and write without NULL tests; their entry still reads a NULL
+    argument as zeros and leaves a NULL result unwritten, as CasADi's kernel does."""
+    problem, defaults = table2_problem
+    casadi_kernel, emitted_kernel, source = both_kernels(problem, tmp_path)
+    start = source.index("static int casadi_f0(")
+    body = source[start : source.index("CASADI_SYMBOL_EXPORT int", start)]
+    assert "arg[3][0]" in body and "? arg" not in body and "!=0)" not in body
+    rng = np.random.default_rng(2)
+    sizes = [problem.nnz_in(i) for i in range(problem.n_in())]
+    for _ in range(40):
+        inputs: list[np.ndarray | None] = [rng.uniform(-3, 3, size) for size in sizes[:-1]] + [defaults.copy()]
+        for i in rng.choice(len(inputs), rng.integers(1, len(inputs)), replace=False):
+            inputs[i] = None
+        outputs = problem.n_out()
+        skipped = frozenset(int(i) for i in rng.choice(outputs, rng.integers(1, outputs), replace=False))
+        expected, actual = casadi_kernel(inputs, skipped), emitted_kernel(inputs, skipped)
+        assert_same_results(expected, actual)
+        assert all((actual[i] == 7.0).all() for i in skipped)
 
 
 def test_compile_output_kernel_has_its_helpers_inline(tmp_path):
