@@ -113,20 +113,38 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
     def difference(a, b):
         return a - b if a is not None and b is not None else None
 
+    def across(a: str, b: str, value):
+        """A figure of two cases only if they are of one run: a partial run that timed one side
+        leaves None (the machine's speed differs between runs)."""
+        return value if same_run(a, b) else None
+
     ratios = {
-        "speedup_vs_reference": ratio(figures["reference_median_us"], c_med),
-        "ratio_vs_daqp_hierarchical": ratio(c_trajectory_med, figures["daqp_hier_trajectory_python_median_us"]),
-        "ratio_vs_daqp_hierarchical_random": ratio(c_med, figures["daqp_hier_python_median_us"]),
-        # Issue 16's ratios only from cases of one run: a partial run that timed one side leaves None.
-        "ratio_vs_daqp_hierarchical_c": ratio(c_trajectory_med, figures["daqp_hier_trajectory_c_median_us"])
-        if same_run("compiled_c_trajectory", "daqp_hierarchical")
-        else None,
-        "ratio_vs_daqp_hierarchical_c_random": ratio(c_med, figures["daqp_hier_c_median_us"])
-        if same_run("compiled_c", "daqp_hierarchical")
-        else None,
-        "speedup_vs_pink": ratio(figures["pink_median_us"], c_med),
-        "python_overhead_us": difference(figures["python_trajectory_median_us"], c_trajectory_med),
-        "python_overhead_us_random": difference(figures["python_median_us"], c_med),
+        "speedup_vs_reference": across("reference", "compiled_c", ratio(figures["reference_median_us"], c_med)),
+        "ratio_vs_daqp_hierarchical": across(
+            "compiled_c_trajectory",
+            "daqp_hierarchical",
+            ratio(c_trajectory_med, figures["daqp_hier_trajectory_python_median_us"]),
+        ),
+        "ratio_vs_daqp_hierarchical_random": across(
+            "compiled_c", "daqp_hierarchical", ratio(c_med, figures["daqp_hier_python_median_us"])
+        ),
+        "ratio_vs_daqp_hierarchical_c": across(
+            "compiled_c_trajectory",
+            "daqp_hierarchical",
+            ratio(c_trajectory_med, figures["daqp_hier_trajectory_c_median_us"]),
+        ),
+        "ratio_vs_daqp_hierarchical_c_random": across(
+            "compiled_c", "daqp_hierarchical", ratio(c_med, figures["daqp_hier_c_median_us"])
+        ),
+        "speedup_vs_pink": across("pink", "compiled_c", ratio(figures["pink_median_us"], c_med)),
+        "python_overhead_us": across(
+            "compiled_python",
+            "compiled_c_trajectory",
+            difference(figures["python_trajectory_median_us"], c_trajectory_med),
+        ),
+        "python_overhead_us_random": across(
+            "compiled_python", "compiled_c", difference(figures["python_median_us"], c_med)
+        ),
     }
     checks = {
         "c_median_us": (c_trajectory_med, "<="),
