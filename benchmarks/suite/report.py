@@ -27,6 +27,21 @@ SHARE = "share_trajectory"  # issue 16 goals whose figure is a fraction (shown i
 STEP_GOALS = ("c_median_us", "c_p99_us", "ratio_vs_daqp_hierarchical", "python_overhead_us")
 
 
+# The case (result file) of each figure that ratios combine.
+_CASE_OF = {
+    "c_median_us": "compiled_c",
+    "c_trajectory_median_us": "compiled_c_trajectory",
+    "reference_median_us": "reference",
+    "pink_median_us": "pink",
+    "python_median_us": "compiled_python",
+    "python_trajectory_median_us": "compiled_python",
+    "daqp_hier_python_median_us": "daqp_hierarchical",
+    "daqp_hier_trajectory_python_median_us": "daqp_hierarchical",
+    "daqp_hier_c_median_us": "daqp_hierarchical",
+    "daqp_hier_trajectory_c_median_us": "daqp_hierarchical",
+}
+
+
 def _get(record: dict | None, *path, default=None):
     for key in path:
         if not isinstance(record, dict) or key not in record:
@@ -105,46 +120,32 @@ def summarize(machine: dict, settings: Settings, durations: dict, failed: list[s
     def same_run(a: str, b: str) -> bool:
         return (a in durations) == (b in durations)
 
-    def ratio(a, b):
-        return a / b if a is not None and b else None
+    # A figure that combines two cases only if they are of one run: a partial run that timed one
+    # side leaves None (the machine's speed differs between runs).
+    def combined(operation, a: str, b: str):
+        x, y = figures[a], figures[b]
+        if x is None or y is None or not same_run(_CASE_OF[a], _CASE_OF[b]):
+            return None
+        return operation(x, y)
+
+    def ratio(x, y):
+        return x / y if y else None
+
+    def difference(x, y):
+        return x - y
 
     c_trajectory_med = figures["c_trajectory_median_us"]
-
-    def difference(a, b):
-        return a - b if a is not None and b is not None else None
-
-    def across(a: str, b: str, value):
-        """A figure of two cases only if they are of one run: a partial run that timed one side
-        leaves None (the machine's speed differs between runs)."""
-        return value if same_run(a, b) else None
-
     ratios = {
-        "speedup_vs_reference": across("reference", "compiled_c", ratio(figures["reference_median_us"], c_med)),
-        "ratio_vs_daqp_hierarchical": across(
-            "compiled_c_trajectory",
-            "daqp_hierarchical",
-            ratio(c_trajectory_med, figures["daqp_hier_trajectory_python_median_us"]),
+        "speedup_vs_reference": combined(ratio, "reference_median_us", "c_median_us"),
+        "ratio_vs_daqp_hierarchical": combined(
+            ratio, "c_trajectory_median_us", "daqp_hier_trajectory_python_median_us"
         ),
-        "ratio_vs_daqp_hierarchical_random": across(
-            "compiled_c", "daqp_hierarchical", ratio(c_med, figures["daqp_hier_python_median_us"])
-        ),
-        "ratio_vs_daqp_hierarchical_c": across(
-            "compiled_c_trajectory",
-            "daqp_hierarchical",
-            ratio(c_trajectory_med, figures["daqp_hier_trajectory_c_median_us"]),
-        ),
-        "ratio_vs_daqp_hierarchical_c_random": across(
-            "compiled_c", "daqp_hierarchical", ratio(c_med, figures["daqp_hier_c_median_us"])
-        ),
-        "speedup_vs_pink": across("pink", "compiled_c", ratio(figures["pink_median_us"], c_med)),
-        "python_overhead_us": across(
-            "compiled_python",
-            "compiled_c_trajectory",
-            difference(figures["python_trajectory_median_us"], c_trajectory_med),
-        ),
-        "python_overhead_us_random": across(
-            "compiled_python", "compiled_c", difference(figures["python_median_us"], c_med)
-        ),
+        "ratio_vs_daqp_hierarchical_random": combined(ratio, "c_median_us", "daqp_hier_python_median_us"),
+        "ratio_vs_daqp_hierarchical_c": combined(ratio, "c_trajectory_median_us", "daqp_hier_trajectory_c_median_us"),
+        "ratio_vs_daqp_hierarchical_c_random": combined(ratio, "c_median_us", "daqp_hier_c_median_us"),
+        "speedup_vs_pink": combined(ratio, "pink_median_us", "c_median_us"),
+        "python_overhead_us": combined(difference, "python_trajectory_median_us", "c_trajectory_median_us"),
+        "python_overhead_us_random": combined(difference, "python_median_us", "c_median_us"),
     }
     checks = {
         "c_median_us": (c_trajectory_med, "<="),
