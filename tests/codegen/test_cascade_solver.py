@@ -4,8 +4,9 @@ A level the solver cannot solve goes to the DAQP path of cascade.c.j2 and is cou
 step's output (``fallbacks``). Checked here: no fallback along short simulated runs of the
 shipped cascade specs (the states replayed in order, warm as in use), and, with the solver
 switched off at build time (``-DTASKDSL_CASCADE_FORCE_FALLBACK``), every level counted as a
-fallback while the steps return the statuses and commands of the normal build; and a Table II
-run state with nearly dependent hard rows, against the qpOASES reference.
+fallback while the steps return the statuses and commands of the normal build; with the joint
+bounds' signed swaps switched off (``-DTASKDSL_CASCADE_NO_SWAPS``), the same commands to the bit;
+and a Table II run state with nearly dependent hard rows, against the qpOASES reference.
 """
 
 from __future__ import annotations
@@ -108,3 +109,31 @@ def test_forced_fallback_is_counted_and_keeps_the_statuses(compiled, tmp_path):
     b = np.fromfile(tmp_path / "forced.qdot")
     assert a.shape == b.shape == (count * controller.n,)
     assert np.max(np.abs(a - b)) <= 1e-6
+
+
+def test_joint_bound_swaps_equal_the_reflections(compiled, tmp_path):
+    """While only joint bounds are members, Q is a signed permutation and the solver swaps its
+    columns instead of reflecting and rotating them (cs_append_joint, cs_remove). The claim is
+    exactness: the same commands, to the bit, as the build that reflects and rotates, on random
+    states (cold working sets) and along a simulated run (warm)."""
+    controller, _ = compiled(TABLE2)
+    loaded = pipeline.load(TABLE2)
+    robot, _ = pipeline.bind(loaded)
+    log = simulate(loaded, controller, robot, duration=RUN_SECONDS, progress=False).log
+    q, q_v, qdot_v = log["q"], log["q_v"], log["qdot_v"]
+    qdot_prev = np.vstack([np.zeros((1, controller.n)), qdot_v[:-1]])
+    p = np.tile(controller.params, (len(q), 1))  # what the run's reset made them (no schedule)
+    swaps = build_step_harness(controller.folder, tmp_path / "swaps")
+    reflections = build_step_harness(controller.folder, tmp_path / "reflections", ["-DTASKDSL_CASCADE_NO_SWAPS"])
+    for name in ("random", "run"):
+        states = tmp_path / f"{name}.bin"
+        if name == "random":
+            _states(controller, states, 400, np.random.default_rng(25))
+        else:
+            write_states(states, q, q_v, qdot_prev, p)
+        a = _run(swaps, states, tmp_path / f"{name}.swaps.qdot")
+        b = _run(reflections, states, tmp_path / f"{name}.reflections.qdot")
+        assert a["fallbacks"] == b["fallbacks"] == 0
+        assert a["failures"] == b["failures"]
+        swapped, reflected = (np.fromfile(tmp_path / f"{name}.{build}.qdot") for build in ("swaps", "reflections"))
+        assert np.array_equal(swapped, reflected)
