@@ -96,7 +96,9 @@ def test_slider_moves_the_target_in_the_simulation(page, served):
         lambda: (s := state(url, token))["parameters"]["reach.min"][1] == [0.4] and s, 5, "the parameter to change"
     )
     assert after["parameters"]["reach.max"][1] == [0.4]
-    assert after["frame"]["tasks"]["reach"][1][1] == 0.4  # the controller's bound, from its step output
+    # The controller's bound, from its step output: in the frame after the change (the change is
+    # applied between two chunks of the simulation, so the latest frame may still be the one before).
+    wait_for(lambda: state(url, token)["frame"]["tasks"]["reach"][1][1] == 0.4, 5, "the bound in a frame")
     # The arm follows: the tool's y moves towards 0.4 m.
     wait_for(lambda: state(url, token)["frame"]["tasks"]["reach"][0][1] > before + 0.05, 10, "the tool to move")
 
