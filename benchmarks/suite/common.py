@@ -186,11 +186,9 @@ def trajectory_states(controller, spec, robot, duration: float) -> States:
     from taskdsl.sim.run import simulate
 
     log = simulate(spec, controller, robot, duration=duration, progress=False).log
-    q, q_v, qdot_v = log["q"], log["q_v"], log["qdot_v"]
-    qdot_prev = np.vstack([np.zeros((1, q.shape[1])), qdot_v[:-1]])  # the controller's previous output
     # The parameters stay what reset() made them (no schedule in the spec).
-    p = np.tile(controller.params, (len(q), 1))
-    return States(q, q_v, qdot_prev, p)
+    p = np.tile(controller.params, (len(log), 1))
+    return States(log["q"], log["q_v"], log.qdot_prev, p)
 
 
 # -- statistics and results ------------------------------------------------------------

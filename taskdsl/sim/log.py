@@ -126,6 +126,13 @@ class SimLog:
         return self.arrays["t"]
 
     @property
+    def qdot_prev(self) -> np.ndarray:
+        """The controller's previous command at each row (zero at the first, as after a reset):
+        the ``qdot_prev`` input of the step that produced the row."""
+        qdot_v = self.arrays["qdot_v"]
+        return np.vstack([np.zeros((1, qdot_v.shape[1])), qdot_v[:-1]])
+
+    @property
     def task_names(self) -> tuple[str, ...]:
         return tuple(self.meta.get("task_names", ()))
 

@@ -293,8 +293,7 @@ def median_step_time(controller: Controller, log: SimLog, repeats: int = 3) -> f
     """
     if len(log) == 0:
         return math.nan
-    q, q_v, qdot_v = log["q"], log["q_v"], log["qdot_v"]
-    qdot_prev = np.vstack([np.zeros((1, qdot_v.shape[1])), qdot_v[:-1]])
+    q, q_v, qdot_prev = log["q"], log["q_v"], log.qdot_prev
     medians = []
     for _ in range(max(1, int(repeats))):
         controller.reset(q[0].copy())

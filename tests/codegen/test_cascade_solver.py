@@ -120,9 +120,7 @@ def test_joint_bound_swaps_equal_the_reflections(compiled, tmp_path):
     loaded = pipeline.load(TABLE2)
     robot, _ = pipeline.bind(loaded)
     log = simulate(loaded, controller, robot, duration=RUN_SECONDS, progress=False).log
-    q, q_v, qdot_v = log["q"], log["q_v"], log["qdot_v"]
-    qdot_prev = np.vstack([np.zeros((1, controller.n)), qdot_v[:-1]])
-    p = np.tile(controller.params, (len(q), 1))  # what the run's reset made them (no schedule)
+    p = np.tile(controller.params, (len(log), 1))  # what the run's reset made them (no schedule)
     swaps = build_step_harness(controller.folder, tmp_path / "swaps")
     reflections = build_step_harness(controller.folder, tmp_path / "reflections", ["-DTASKDSL_CASCADE_NO_SWAPS"])
     for name in ("random", "run"):
@@ -130,7 +128,7 @@ def test_joint_bound_swaps_equal_the_reflections(compiled, tmp_path):
         if name == "random":
             _states(controller, states, 400, np.random.default_rng(25))
         else:
-            write_states(states, q, q_v, qdot_prev, p)
+            write_states(states, log["q"], log["q_v"], log.qdot_prev, p)
         a = _run(swaps, states, tmp_path / f"{name}.swaps.qdot")
         b = _run(reflections, states, tmp_path / f"{name}.reflections.qdot")
         assert a["fallbacks"] == b["fallbacks"] == 0
