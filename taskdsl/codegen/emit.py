@@ -138,10 +138,79 @@ _INLINE_MIN_MAX = """static casadi_real casadi_{name}(casadi_real x, casadi_real
 """
 
 
+# libm's sin and cos are calls (glibc's sincos: ~110 instructions a pair, 13 pairs in the Table II
+# step, and each call spills the kernel's live registers). Inline, the two of one angle share
+# their reduction and polynomials: fdlibm's (k_sin.c, k_cos.c, e_rem_pio2.c; Sun, freely
+# distributable), the angle reduced by pi/2 in 33 + 33 + 53 bits (for |x| < 2^19 pi/2, where
+# n * pio2_1 and n * pio2_2 are exact), within an ulp of libm's results; libm's beyond that and
+# for inf/NaN. Table II's evaluate: 6,731 -> 6,452 instructions a step, the same time.
+# -DTASKDSL_LIBM_TRIG builds the kernel with libm's own.
+_TRIG_CALL = re.compile(r"=(sin|cos)\(")
+INLINE_TRIG = """
+#ifdef TASKDSL_LIBM_TRIG
+#define td_sin sin
+#define td_cos cos
+#else
+#ifdef __GNUC__
+#define TD_LIKELY(x) __builtin_expect(!!(x), 1) /* libm's path out of the kernel's hot code */
+#else
+#define TD_LIKELY(x) (x)
+#endif
+/* The angle x - n pi/2 as y0 + y1 (|y0| <= ~pi/4); returns n modulo 2^32. */
+static inline unsigned td_reduced(double x, double *y0, double *y1) {
+  const double invpio2 = 6.36619772367581382433e-01, pio2_1 = 1.57079632673412561417e+00,
+    pio2_2 = 6.07710050630396597660e-11, pio2_2t = 2.02226624879595063154e-21,
+    shifter = 6755399441055744.0; /* 1.5 * 2^52: adding it rounds to an integer */
+  const double n = (x * invpio2 + shifter) - shifter, t = x - n * pio2_1, w = n * pio2_2, r = t - w;
+  const double tail = n * pio2_2t - ((t - r) - w);
+  *y0 = r - tail;
+  *y1 = (r - *y0) - tail;
+  return (unsigned)(int)n;
+}
+/* sin(y0 + y1) and cos(y0 + y1) for |y0| <= ~pi/4. */
+static inline double td_sin_near(double x, double y) {
+  const double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03, S3 = -1.98412698298579493134e-04,
+    S4 = 2.75573137070700676789e-06, S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+  const double z = x * x, w = z * z, r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6), v = z * x;
+  return x - ((z * (0.5 * y - v * r) - y) - v * S1);
+}
+static inline double td_cos_near(double x, double y) {
+  const double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03, C3 = 2.48015872894767294178e-05,
+    C4 = -2.75573143513906633035e-07, C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+  const double z = x * x, w = z * z, r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+  const double hz = 0.5 * z, a = 1.0 - hz;
+  return a + (((1.0 - a) - hz) + (z * r - x * y));
+}
+/* Both polynomials unconditionally and the quadrant's by selection, so that the sin and the
+ * cos of one angle share all of it; the reduction is of 0 where libm's result is taken. */
+static inline double td_sin(double x) {
+  const int near = fabs(x) < 823549.66458264271; /* 2^19 pi/2 */
+  double y0, y1;
+  const unsigned n = td_reduced(near ? x : 0.0, &y0, &y1);
+  const double s = td_sin_near(y0, y1), c = td_cos_near(y0, y1), v = (n & 1) ? c : s;
+  if (TD_LIKELY(near)) return (n & 2) ? -v : v;
+  return sin(x);
+}
+static inline double td_cos(double x) {
+  const int near = fabs(x) < 823549.66458264271;
+  double y0, y1;
+  const unsigned n = td_reduced(near ? x : 0.0, &y0, &y1);
+  const double s = td_sin_near(y0, y1), c = td_cos_near(y0, y1), v = (n & 1) ? s : c;
+  if (TD_LIKELY(near)) return ((n + 1) & 2) ? -v : v;
+  return cos(x);
+}
+#endif
+"""
+
+
 def inline_casadi_helpers(source: str) -> str:
-    """CasADi-generated C with its scalar helpers static and fmax/fmin written out (see above)."""
+    """CasADi-generated C with its scalar helpers static, fmax/fmin written out and sin/cos
+    inline (see above)."""
     for name, op in (("fmax", ">"), ("fmin", "<")):
         source = source.replace(_CASADI_LIBM_MIN_MAX.format(name=name, op=op), _INLINE_MIN_MAX.format(name=name, op=op))
+    if _TRIG_CALL.search(source):
+        source = _TRIG_CALL.sub(r"=td_\1(", source)
+        source = source.replace("#include <math.h>\n", "#include <math.h>\n" + INLINE_TRIG, 1)
     return _CASADI_HELPER.sub(r"static casadi_real \1(", source)
 
 

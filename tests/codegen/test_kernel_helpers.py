@@ -1,11 +1,13 @@
 """CasADi's scalar helpers in the generated kernel: static, with fmax/fmin written out inline
-(taskdsl.codegen.emit.inline_casadi_helpers), its bodies without NULL tests
+and sin/cos inline (taskdsl.codegen.emit.inline_casadi_helpers), its bodies without NULL tests
 (taskdsl.codegen.emit.unchecked_kernels), and the kernel's results unchanged by either.
 
 Each test compiles the kernel as CasADi writes it and as taskdsl emits it, with the library's
 flags, and compares their outputs on the same inputs: bit for bit on x86-64 (where the
 inline min/max are glibc's results exactly, signed zeros included), as values (NaN equal to
-NaN, -0 to +0) elsewhere, where C99 leaves the sign of a zero min/max open.
+NaN, -0 to +0) elsewhere, where C99 leaves the sign of a zero min/max open. The emitted kernel
+is built with libm's sin and cos for those comparisons (-DTASKDSL_LIBM_TRIG); its own are held
+to an ulp of libm's, and the Table II kernel with them to round-off of CasADi's.
 """
 
 from __future__ import annotations
@@ -34,12 +36,14 @@ NON_FINITE = [np.inf, -np.inf, np.nan, -np.nan]
 class Kernel:
     """A CasADi-generated function compiled into a shared library and called through ctypes."""
 
-    def __init__(self, function: ca.Function, source: str, folder: Path, work: int | None = None) -> None:
+    def __init__(
+        self, function: ca.Function, source: str, folder: Path, work: int | None = None, defines: tuple[str, ...] = ()
+    ) -> None:
         folder.mkdir(parents=True)
         (folder / "kernel.c").write_text(source)
         library = folder / "kernel.so"
         subprocess.run(
-            [compiler(), *CFLAGS, "-shared", str(folder / "kernel.c"), "-o", str(library), "-lm"],
+            [compiler(), *CFLAGS, *defines, "-shared", str(folder / "kernel.c"), "-o", str(library), "-lm"],
             check=True,
             capture_output=True,
         )
@@ -80,11 +84,61 @@ def assert_same_results(expected: list[np.ndarray], actual: list[np.ndarray]) ->
             np.testing.assert_array_equal(got[numbers].view(np.uint64), want[numbers].view(np.uint64))
 
 
-def both_kernels(function: ca.Function, folder: Path) -> tuple[Kernel, Kernel, str]:
+def both_kernels(function: ca.Function, folder: Path, libm_trig: bool = True) -> tuple[Kernel, Kernel, str]:
+    """CasADi's kernel and the emitted one (with libm's sin and cos unless ``libm_trig`` is False)."""
     source = generated(function)
     emitted = unchecked_kernels(inline_casadi_helpers(source), [function])  # as emit_sources writes it
     work = kernel_work_size(function)
-    return Kernel(function, source, folder / "casadi"), Kernel(function, emitted, folder / "emitted", work), emitted
+    defines = ("-DTASKDSL_LIBM_TRIG",) if libm_trig else ()
+    return (
+        Kernel(function, source, folder / "casadi"),
+        Kernel(function, emitted, folder / "emitted", work, defines),
+        emitted,
+    )
+
+
+def ulps_apart(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """How many doubles lie between a and b (0 where equal, -0 and +0 included)."""
+
+    def ordered(x: np.ndarray) -> np.ndarray:
+        bits = x.view(np.int64)
+        return np.where(bits < 0, np.int64(-(2**63)) - bits, bits)
+
+    return np.abs(ordered(a) - ordered(b))
+
+
+def test_inline_sin_cos_are_within_an_ulp_of_libm(tmp_path):
+    """The emitted sin and cos against libm's (CasADi's kernel calls them) on angles across the
+    reduced range, near multiples of pi/2, tiny and huge ones (libm's there), and non-finite."""
+    x = ca.SX.sym("x")
+    function = ca.Function("trig", [x], [ca.sin(x), ca.cos(x), ca.sin(3 * x) * ca.cos(x)], {"cse": True})
+    casadi_kernel, emitted_kernel, source = both_kernels(function, tmp_path, libm_trig=False)
+    assert "=sin(" not in source and "=cos(" not in source and "td_sin(" in source
+    rng = np.random.default_rng(3)
+    multiples = np.arange(-4000, 4001) * (np.pi / 2)
+    angles = np.concatenate(
+        [
+            rng.uniform(-4 * np.pi, 4 * np.pi, 20000),
+            rng.uniform(-8e5, 8e5, 5000),
+            np.nextafter(multiples, np.inf),
+            multiples,
+            np.nextafter(multiples, -np.inf),
+            np.sign(rng.normal(size=2000)) * 10.0 ** rng.uniform(-320, 5.9, 2000),
+            [0.0, -0.0, 5e-324, -5e-324, 823549.66458264, -823549.66458264, 823549.6645827, 1e6, -1e300, DBL_MAX],
+        ]
+    )
+    worst = 0
+    for a in angles:
+        want, got = casadi_kernel([np.array([a])]), emitted_kernel([np.array([a])])
+        apart = max(int(ulps_apart(w, g).max()) for w, g in zip(want[:2], got[:2], strict=True))
+        worst = max(worst, apart)
+        assert apart <= 1, (a, want, got)
+        if a == 0.0 or abs(a) >= 823549.6645827:  # the sign of zero, and libm's own results beyond the range
+            assert_same_results(want[:2], got[:2])
+        np.testing.assert_allclose(got[2], want[2], rtol=1e-15, atol=1e-15)
+    assert worst == 1  # not libm's own by accident: the inline functions were compiled and called
+    for a in NON_FINITE:
+        assert all(np.isnan(y).all() for y in emitted_kernel([np.array([a])]))
 
 
 def test_inline_min_max_give_libm_results_on_every_input(tmp_path):
@@ -132,6 +186,25 @@ def test_table2_kernel_gives_the_same_results_with_inline_helpers(table2_problem
         assert_same_results(casadi_kernel(inputs), emitted_kernel(inputs))
 
 
+def test_table2_kernel_with_inline_sin_cos_is_casadis_to_round_off(table2_problem, tmp_path):
+    """The kernel as shipped (its own sin and cos) against CasADi's on random states in and
+    beyond the joint ranges: the same to round-off, every output (relative to the output's
+    largest entry; near singular configurations amplify an ulp of an angle ~1e4 times)."""
+    problem, defaults = table2_problem
+    casadi_kernel, emitted_kernel, _ = both_kernels(problem, tmp_path, libm_trig=False)
+    rng = np.random.default_rng(4)
+    sizes = [problem.nnz_in(i) for i in range(problem.n_in())]
+    differ = 0
+    for _ in range(300):
+        inputs = [rng.uniform(-7, 7, size) for size in sizes[:-1]] + [defaults.copy()]
+        want, got = casadi_kernel(inputs), emitted_kernel(inputs)
+        for w, g in zip(want, got, strict=True):
+            scale = 1.0 + np.abs(w).max()
+            np.testing.assert_allclose(g, w, rtol=0, atol=1e-10 * scale)
+            differ += int((w != g).any())
+    assert differ > 0  # the inline sin and cos were the ones compiled
+
+
 def test_table2_kernel_keeps_casadis_null_convention(table2_problem, tmp_path):
     """The emitted bodies read and write without NULL tests; their entry still reads a NULL
     argument as zeros and leaves a NULL result unwritten, as CasADi's kernel does."""
@@ -162,3 +235,4 @@ def test_compile_output_kernel_has_its_helpers_inline(tmp_path):
         assert f"\nstatic casadi_real casadi_{name}(" in source, name
     assert "\ncasadi_real casadi_" not in source  # no helper left global (called out of line under -fPIC)
     assert "return fmax(" not in source and "return fmin(" not in source  # no libm call
+    assert "=sin(" not in source and "=cos(" not in source and "=td_sin(" in source and "=td_cos(" in source
