@@ -146,7 +146,7 @@ _INLINE_MIN_MAX = """static casadi_real casadi_{name}(casadi_real x, casadi_real
 # for inf/NaN. Table II's evaluate: 6,731 -> 6,452 instructions a step, the same time.
 # -DTASKDSL_LIBM_TRIG builds the kernel with libm's own.
 _TRIG_CALL = re.compile(r"=(sin|cos)\(")
-INLINE_TRIG = """
+_INLINE_TRIG = """
 #ifdef TASKDSL_LIBM_TRIG
 #define td_sin sin
 #define td_cos cos
@@ -181,24 +181,19 @@ static inline double td_cos_near(double x, double y) {
   const double hz = 0.5 * z, a = 1.0 - hz;
   return a + (((1.0 - a) - hz) + (z * r - x * y));
 }
-/* Both polynomials unconditionally and the quadrant's by selection, so that the sin and the
- * cos of one angle share all of it; the reduction is of 0 where libm's result is taken. */
-static inline double td_sin(double x) {
+/* sin(x + q pi/2) (q = 0: sin, q = 1: cos): both polynomials unconditionally and the quadrant's
+ * by selection, so that the sin and the cos of one angle share all of it; the reduction is of 0
+ * where libm's result is taken. */
+static inline double td_trig(double x, unsigned q) {
   const int near = fabs(x) < 823549.66458264271; /* 2^19 pi/2 */
   double y0, y1;
-  const unsigned n = td_reduced(near ? x : 0.0, &y0, &y1);
+  const unsigned n = td_reduced(near ? x : 0.0, &y0, &y1) + q;
   const double s = td_sin_near(y0, y1), c = td_cos_near(y0, y1), v = (n & 1) ? c : s;
   if (TD_LIKELY(near)) return (n & 2) ? -v : v;
-  return sin(x);
+  return q ? cos(x) : sin(x);
 }
-static inline double td_cos(double x) {
-  const int near = fabs(x) < 823549.66458264271;
-  double y0, y1;
-  const unsigned n = td_reduced(near ? x : 0.0, &y0, &y1);
-  const double s = td_sin_near(y0, y1), c = td_cos_near(y0, y1), v = (n & 1) ? s : c;
-  if (TD_LIKELY(near)) return ((n + 1) & 2) ? -v : v;
-  return cos(x);
-}
+static inline double td_sin(double x) { return td_trig(x, 0); }
+static inline double td_cos(double x) { return td_trig(x, 1); }
 #endif
 """
 
@@ -210,7 +205,7 @@ def inline_casadi_helpers(source: str) -> str:
         source = source.replace(_CASADI_LIBM_MIN_MAX.format(name=name, op=op), _INLINE_MIN_MAX.format(name=name, op=op))
     if _TRIG_CALL.search(source):
         source = _TRIG_CALL.sub(r"=td_\1(", source)
-        source = source.replace("#include <math.h>\n", "#include <math.h>\n" + INLINE_TRIG, 1)
+        source = source.replace("#include <math.h>\n", "#include <math.h>\n" + _INLINE_TRIG, 1)
     return _CASADI_HELPER.sub(r"static casadi_real \1(", source)
 
 
