@@ -27,6 +27,16 @@ defined every step:
   window lies out of reach, or q_v is outside its range), position and torque safety wins:
   the bound collapses to the point of the velocity window nearest to the acceleration window,
   never to an empty interval.
+
+The generated C computes these bounds joint by joint with the same operations in the same
+order (``joint_velocity_bounds`` in codegen/templates/_core.c.j2; bit for bit,
+tests/codegen/test_joint_bounds_c.py), so the constants below are written as the products
+the C uses. It skips the braking term where that cannot bind: the staircase's speed is
+above s (w - 1/2) with w = sqrt(1/4 + 2 D / s) - 1/2 (for a floor m of w, D / (m + 1) >=
+s w / 2 and s m / 2 > s (w - 1) / 2), so it is at least v_max where 2 D s >= (v_max + s)^2,
+and then the velocity limit clips the bound anyway. That is most joints at most steps (on
+Table II: more than 4 mrad from the window's edge), and the braking term's square root, floor
+and two divisions are most of the bounds' cost.
 """
 
 from __future__ import annotations
@@ -58,8 +68,9 @@ def joint_velocity_bounds(
     # Times the rate rather than over the period: a division costs several multiplications in
     # the control step (the period is a compile-time constant).
     rate = 1.0 / period
-    upper = ca.fmin((q_hat_max - q_v) * rate, _braking_velocity(q_hat_max - q_v, acceleration, period))
-    lower = ca.fmax((q_hat_min - q_v) * rate, -_braking_velocity(q_v - q_hat_min, acceleration, period))
+    step, half_step = acceleration * period, acceleration * (0.5 * period)
+    upper = ca.fmin((q_hat_max - q_v) * rate, _braking_velocity(q_hat_max - q_v, step, half_step, rate))
+    lower = ca.fmax((q_hat_min - q_v) * rate, -_braking_velocity(q_v - q_hat_min, step, half_step, rate))
     upper = ca.fmin(ca.fmax(upper, -velocity), velocity)
     lower = ca.fmin(ca.fmax(lower, -velocity), velocity)
     # An empty window (q_hat_min > q_hat_max): stop at its middle rather than fail.
@@ -68,15 +79,15 @@ def joint_velocity_bounds(
     lower = ca.if_else(empty, middle, lower)
     upper = ca.if_else(empty, middle, upper)
 
-    step = acceleration * period
     accel_lower, accel_upper = qdot_prev - step, qdot_prev + step
     return ca.fmin(ca.fmax(lower, accel_lower), upper), ca.fmax(ca.fmin(upper, accel_upper), lower)
 
 
-def _braking_velocity(distance: ca.SX, acceleration: ca.SX, period: float) -> ca.SX:
-    """Largest speed that stops within ``distance`` when slowing by a T per step of T (exact)."""
-    step = acceleration * period
-    travel = ca.fmax(distance, 0) * (1.0 / period)  # D: the distance in steps of T, as a speed
+def _braking_velocity(distance: ca.SX, step: ca.SX, half_step: ca.SX, rate: float) -> ca.SX:
+    """Largest speed that stops within ``distance`` when slowing by ``step`` = a T per step of
+    T = 1 / ``rate`` (exact)."""
+    ahead = ca.fmax(distance, 0)
+    travel = ahead * rate  # D: the distance in steps of T, as a speed
     # A zero acceleration limit: no braking steps are possible, the speed is ~0 (never NaN).
-    full_steps = ca.floor(ca.fmin(ca.sqrt(0.25 + 2 * travel / ca.fmax(step, 1e-300)) - 0.5, 1e15))
-    return travel / (full_steps + 1) + 0.5 * step * full_steps
+    full_steps = ca.floor(ca.fmin(ca.sqrt(0.25 + ahead * (2.0 * rate) / ca.fmax(step, 1e-300)) - 0.5, 1e15))
+    return travel / (full_steps + 1) + half_step * full_steps

@@ -12,8 +12,13 @@ here once so the kinematics are evaluated once per step for all levels:
 ``problem(q, q_v, qdot_prev, p) -> (A, vel_lower, vel_upper, qdot_lower, qdot_upper, sigma,
 sigma_lower, sigma_upper, rho)`` with the rows of all levels stacked in priority order.
 Its outputs are addressed by name, never by position: :class:`ProblemData` is the one list
-(``PROBLEM_OUTPUTS``, ``PROBLEM_OUTPUT_INDEX`` and the generated C's ``PROBLEM_OUT_<NAME>``
-indices are derived from it), :func:`evaluate_problem` evaluates it into named arrays.
+(``PROBLEM_OUTPUTS`` and ``PROBLEM_OUTPUT_INDEX`` are derived from it), :func:`evaluate_problem`
+evaluates it into named arrays.
+
+The generated C evaluates ``kernel``, the same function with the joint angles (``KERNEL_OUTPUTS``,
+the generated C's ``PROBLEM_OUT_<NAME>``) in place of the joint safety bounds: it computes
+those from the angles itself, joint by joint, skipping the braking term of a joint far from
+its limits (:mod:`taskdsl.levels.bounds`), which straight-line code cannot skip.
 
 q and q_v are configurations (nq each): a continuous joint is (cos, sin) of its angle, as in
 Pinocchio (JointModelRUB*). Everything else lives in the tangent space (nv = joints): qdot_v,
@@ -98,6 +103,19 @@ PROBLEM_OUTPUT_SHAPES: dict[str, tuple[str, ...]] = {
 }
 
 
+#: The outputs of the ``kernel`` function, the one the generated C evaluates: the problem's, with
+#: the joints' angles (n each: q's and q_v's, read off the configurations) in place of
+#: qdot_lower and qdot_upper, which the C computes from them (codegen/templates/_core.c.j2).
+KERNEL_OUTPUTS: tuple[str, ...] = tuple(
+    name for name in PROBLEM_OUTPUTS if name not in ("qdot_lower", "qdot_upper")
+) + ("q_angle", "q_v_angle")
+KERNEL_OUTPUT_SHAPES: dict[str, tuple[str, ...]] = {
+    **{name: PROBLEM_OUTPUT_SHAPES[name] for name in KERNEL_OUTPUTS if name in PROBLEM_OUTPUT_SHAPES},
+    "q_angle": ("n",),
+    "q_v_angle": ("n",),
+}
+
+
 @dataclass(frozen=True)
 class TaskLayout:
     name: str
@@ -136,6 +154,7 @@ class Hierarchy:
     parameters: ParameterTable
     problem: ca.Function
     initial: ca.Function  # (q0, p) -> p with the `target: initial` entries filled in
+    kernel: ca.Function  # the problem as the generated C evaluates it (KERNEL_OUTPUTS)
     #: Per joint: continuous (its q and q_v are (cos, sin)); empty: none is.
     continuous: tuple[bool, ...] = ()
 
@@ -251,7 +270,7 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         "sigma_upper": ca.densify(stack("upper")),
         "rho": ca.fmax(rho, RHO_MIN),
     }
-    outputs = [symbolic[name] for name in PROBLEM_OUTPUTS]  # the order of ProblemData
+    symbolic["q_angle"], symbolic["q_v_angle"] = q, q_v
     continuous = robot.continuous if any(robot.continuous) else ()
     q0 = ca.SX.sym("q0", n)
     q0_angles = q0
@@ -262,14 +281,24 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         q_cfg, q_v_cfg = ca.SX.sym("q", robot.nq), ca.SX.sym("q_v", robot.nq)
         angle_v = configuration_angles(q_v_cfg, continuous, centre)
         angle = configuration_angles(q_cfg, continuous, angle_v, reference=q_v_cfg)
-        outputs = ca.substitute(outputs, [q, q_v], [angle, angle_v])
+        symbolic = dict(zip(symbolic, ca.substitute(list(symbolic.values()), [q, q_v], [angle, angle_v]), strict=True))
         inputs = [q_cfg, q_v_cfg]
         q0 = ca.SX.sym("q0", robot.nq)
         q0_angles = configuration_angles(q0, continuous, centre)
+
     # cse: frames used by several tasks are inlined once per use; merge the common parts.
-    problem = ca.Function(
-        "problem", [*inputs, qdot_prev, p], outputs, list(PROBLEM_INPUTS), list(PROBLEM_OUTPUTS), {"cse": True}
-    )
+    def function(name: str, outputs: tuple[str, ...]) -> ca.Function:
+        return ca.Function(
+            name,
+            [*inputs, qdot_prev, p],
+            [symbolic[o] for o in outputs],
+            list(PROBLEM_INPUTS),
+            list(outputs),
+            {"cse": True},
+        )
+
+    problem = function("problem", PROBLEM_OUTPUTS)
+    kernel = function("kernel", KERNEL_OUTPUTS)
 
     # p_out = p with the `initial` blocks replaced by their value at q = q_v = q0.
     replacements = {name: value for row in ordered for name, value in row.initial}
@@ -290,6 +319,7 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         parameters,
         problem,
         initial,
+        kernel,
         continuous,
     )
 

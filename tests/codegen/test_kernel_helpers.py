@@ -164,7 +164,9 @@ def table2_problem() -> tuple[ca.Function, np.ndarray]:
     spec = pipeline.load(TABLE2)
     robot, kinematics = pipeline.bind(spec)
     hierarchy = pipeline.lower(spec, robot, kinematics)
-    named = _renamed(hierarchy.problem, f"{c_prefix(hierarchy.name)}_problem")  # as emit_sources names it
+    # Under the C name emit_sources gives its kernel (hierarchy.kernel: these outputs but the joint
+    # bounds, which the C computes itself); the joint bounds add fmax, fmin and floor to test.
+    named = _renamed(hierarchy.problem, f"{c_prefix(hierarchy.name)}_problem")
     return named, hierarchy.parameters.defaults()
 
 

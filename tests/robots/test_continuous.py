@@ -207,6 +207,26 @@ def test_integrate_keeps_the_unit_circle_and_agrees_with_pinocchio(kinova) -> No
     assert np.isnan(after[[0, 1]]).all() and controller.step(after, q_v).status == -1
 
 
+def test_the_c_joint_bounds_take_the_angles_off_the_configurations(kinova) -> None:
+    """The C computes the joint bounds from the kernel's joint angles: the problem function's
+    bounds bit for bit, also across +-pi and a turn away (tests/codegen/test_joint_bounds_c.py)."""
+    spec, robot, hierarchy, folder = kinova
+    controller = pipeline.compile(spec, folder / "controller")
+    rng = np.random.default_rng(8)
+    wraps = np.isin(np.arange(6), CONTINUOUS)
+    for _ in range(500):
+        angles = rng.uniform(-4.0, 4.0, 6)
+        q = robot.configuration(angles + 2 * np.pi * rng.integers(-1, 2, 6) * wraps)
+        q_v = pin.integrate(robot.configuration_model, q, rng.uniform(-0.2, 0.2, 6))
+        qdot_prev = rng.uniform(-1.0, 1.0, 6)
+        controller.qdot_prev = qdot_prev
+        result = controller.step(q, q_v)
+        want = evaluate_problem(hierarchy, q, q_v, qdot_prev, controller.params)
+        got = np.concatenate([result.joint_velocity_lower, result.joint_velocity_upper])
+        expected = np.concatenate([want.qdot_lower, want.qdot_upper]).astype(float)
+        assert np.array_equal(got.view(np.int64), expected.view(np.int64))
+
+
 def _reference(strategy: str, hierarchy):
     """The Python reference of a strategy (the cascade's through qpOASES)."""
     if strategy == "cascade":
