@@ -22,8 +22,14 @@ import numpy as np
 
 from taskdsl import __version__
 from taskdsl.codegen import udp_protocol
-from taskdsl.levels import PROBLEM_INPUTS, SHIFT_TOL, Hierarchy
-from taskdsl.levels.hierarchy import INITIAL_INPUTS, INITIAL_OUTPUTS, KERNEL_OUTPUT_SHAPES, KERNEL_OUTPUTS
+from taskdsl.levels import PROBLEM_INPUTS, PROBLEM_OUTPUTS, SHIFT_TOL, Hierarchy
+from taskdsl.levels.hierarchy import (
+    INITIAL_INPUTS,
+    INITIAL_OUTPUTS,
+    KERNEL_OUTPUT_SHAPES,
+    KERNEL_OUTPUTS,
+    PROBLEM_OUTPUT_SHAPES,
+)
 from taskdsl.outdir import GENERATED
 from taskdsl.resources import codegen_dir
 from taskdsl.tasks.base import UNBOUNDED
@@ -528,7 +534,10 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
             "doc": " x ".join(shape) or "scalar",
             "kernel": name in KERNEL_OUTPUTS,
         }
-        for name, shape in [*KERNEL_OUTPUT_SHAPES.items(), ("qdot_lower", ("n",)), ("qdot_upper", ("n",))]
+        for name, shape in [
+            *KERNEL_OUTPUT_SHAPES.items(),
+            *((name, PROBLEM_OUTPUT_SHAPES[name]) for name in PROBLEM_OUTPUTS if name not in KERNEL_OUTPUTS),
+        ]
     ]
     # The output struct's members with their C lengths (at least 1: no zero-length arrays).
     alloc = {"n": str(hierarchy.n), "rows": str(max(hierarchy.rows, 1)), "levels": str(max(len(hierarchy.levels), 1))}

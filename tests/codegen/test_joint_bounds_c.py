@@ -34,7 +34,7 @@ tasks:
 
 
 def _braking_skipped(distance, step, velocity, rate):
-    """The C's test that the braking term cannot bind (braking_binds), in numpy."""
+    """The C's test that the braking term cannot bind (joint_velocity_bounds' can_skip and far), in numpy."""
     far = (velocity + step) * (velocity + step) * (1.0 + 1e-9)
     return (
         (step >= 1e-300)
