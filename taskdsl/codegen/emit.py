@@ -26,6 +26,7 @@ from taskdsl.levels import PROBLEM_INPUTS, PROBLEM_OUTPUTS, SHIFT_TOL, Hierarchy
 from taskdsl.levels.hierarchy import (
     INITIAL_INPUTS,
     INITIAL_OUTPUTS,
+    KERNEL_INPUTS,
     KERNEL_OUTPUT_SHAPES,
     KERNEL_OUTPUTS,
     PROBLEM_OUTPUT_SHAPES,
@@ -149,30 +150,26 @@ _INLINE_MIN_MAX = """static casadi_real casadi_{name}(casadi_real x, casadi_real
 # their reduction and polynomials: fdlibm's (k_sin.c, k_cos.c, e_rem_pio2.c; Sun, freely
 # distributable), the angle reduced by pi/2 in 33 + 33 + 53 bits (for |x| < 2^19 pi/2, where
 # n * pio2_1 and n * pio2_2 are exact), within an ulp of libm's results; libm's beyond that and
-# for inf/NaN. Table II's evaluate: 6,731 -> 6,452 instructions a step, the same time.
-# -DTASKDSL_LIBM_TRIG builds the kernel with libm's own.
+# for inf/NaN. The quadrant's result is chosen by bit operations (no compare, no int conversion),
+# so that the loop over many angles vectorizes: the kernel's sin and cos of [q; q_v] are one such
+# loop, exported as <name>_sincos (taskdsl.levels.hierarchy.trig_as_inputs). -DTASKDSL_LIBM_TRIG
+# builds the kernel with libm's own.
 _TRIG_CALL = re.compile(r"=(sin|cos)\(")
 _INLINE_TRIG = """
-#ifdef TASKDSL_LIBM_TRIG
-#define td_sin sin
-#define td_cos cos
-#else
+#include <string.h>
 #ifdef __GNUC__
 #define TD_LIKELY(x) __builtin_expect(!!(x), 1) /* libm's path out of the kernel's hot code */
 #else
 #define TD_LIKELY(x) (x)
 #endif
-/* The angle x - n pi/2 as y0 + y1 (|y0| <= ~pi/4); returns n modulo 2^32. */
-static inline unsigned td_reduced(double x, double *y0, double *y1) {
-  const double invpio2 = 6.36619772367581382433e-01, pio2_1 = 1.57079632673412561417e+00,
-    pio2_2 = 6.07710050630396597660e-11, pio2_2t = 2.02226624879595063154e-21,
-    shifter = 6755399441055744.0; /* 1.5 * 2^52: adding it rounds to an integer */
-  const double n = (x * invpio2 + shifter) - shifter, t = x - n * pio2_1, w = n * pio2_2, r = t - w;
-  const double tail = n * pio2_2t - ((t - r) - w);
-  *y0 = r - tail;
-  *y1 = (r - *y0) - tail;
-  return (unsigned)(int)n;
+#ifdef TASKDSL_LIBM_TRIG
+#define td_sin sin
+#define td_cos cos
+static void td_sincos(const double *x, double *s, double *c, int m) {
+  int i;
+  for (i = 0; i < m; i++) { s[i] = sin(x[i]); c[i] = cos(x[i]); }
 }
+#else
 /* sin(y0 + y1) and cos(y0 + y1) for |y0| <= ~pi/4. */
 static inline double td_sin_near(double x, double y) {
   const double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03, S3 = -1.98412698298579493134e-04,
@@ -187,32 +184,59 @@ static inline double td_cos_near(double x, double y) {
   const double hz = 0.5 * z, a = 1.0 - hz;
   return a + (((1.0 - a) - hz) + (z * r - x * y));
 }
-/* sin(x + q pi/2) (q = 0: sin, q = 1: cos): both polynomials unconditionally and the quadrant's
- * by selection, so that the sin and the cos of one angle share all of it; the reduction is of 0
- * where libm's result is taken. */
-static inline double td_trig(double x, unsigned q) {
-  const int near = fabs(x) < 823549.66458264271; /* 2^19 pi/2 */
-  double y0, y1;
-  const unsigned n = td_reduced(near ? x : 0.0, &y0, &y1) + q;
-  const double s = td_sin_near(y0, y1), c = td_cos_near(y0, y1), v = (n & 1) ? c : s;
-  if (TD_LIKELY(near)) return (n & 2) ? -v : v;
-  return q ? cos(x) : sin(x);
+static inline unsigned long long td_bits(double x) { unsigned long long b; memcpy(&b, &x, sizeof b); return b; }
+static inline double td_double(unsigned long long b) { double x; memcpy(&x, &b, sizeof x); return x; }
+/* sin and cos of x[0..m) (s and c apart from x): x - n pi/2 as y0 + y1 and both polynomials of
+ * it, then the quadrant's by bits: n's low bits are those of x 2/pi + 1.5 2^52 (adding that
+ * rounds to an integer), odd n swaps sin and cos, n & 2 flips the sign. libm's results where
+ * |x| >= 2^19 pi/2 or x is not finite. */
+static inline void td_sincos(const double *x, double *s, double *c, int m) {
+  const double invpio2 = 6.36619772367581382433e-01, pio2_1 = 1.57079632673412561417e+00,
+    pio2_2 = 6.07710050630396597660e-11, pio2_2t = 2.02226624879595063154e-21, shifter = 6755399441055744.0;
+  int i;
+  for (i = 0; i < m; i++) {
+    const double shifted = x[i] * invpio2 + shifter, n = shifted - shifter;
+    const double t = x[i] - n * pio2_1, w = n * pio2_2, r = t - w;
+    const double tail = n * pio2_2t - ((t - r) - w), y0 = r - tail, y1 = (r - y0) - tail;
+    const unsigned long long quadrant = td_bits(shifted), odd = 0ULL - (quadrant & 1ULL);
+    const unsigned long long sin_bits = td_bits(td_sin_near(y0, y1)), cos_bits = td_bits(td_cos_near(y0, y1));
+    s[i] = td_double(((sin_bits & ~odd) | (cos_bits & odd)) ^ ((quadrant & 2ULL) << 62));
+    c[i] = td_double(((cos_bits & ~odd) | (sin_bits & odd)) ^ (((quadrant + 1ULL) & 2ULL) << 62));
+  }
+  for (i = 0; i < m; i++)
+    if (!TD_LIKELY(fabs(x[i]) < 823549.66458264271)) { s[i] = sin(x[i]); c[i] = cos(x[i]); }
 }
-static inline double td_sin(double x) { return td_trig(x, 0); }
-static inline double td_cos(double x) { return td_trig(x, 1); }
+static inline double td_sin(double x) { double s, c; td_sincos(&x, &s, &c, 1); return s; }
+static inline double td_cos(double x) { double s, c; td_sincos(&x, &s, &c, 1); return c; }
 #endif
 """
+_EXPORTED_SINCOS = """
+/* sin and cos of x[0..m) into s and c (apart from x), as the kernel computes them. */
+CASADI_SYMBOL_EXPORT void {name}(const double *x, double *s, double *c, int m) {{ td_sincos(x, s, c, m); }}
+"""
+_CPLUSPLUS_END = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'
 
 
-def inline_casadi_helpers(source: str) -> str:
-    """CasADi-generated C with its scalar helpers static, fmax/fmin written out and sin/cos
-    inline (see above)."""
+def sincos_declaration(name: str) -> str:
+    """The C declaration of the kernel file's exported sin and cos (:func:`inline_casadi_helpers`)."""
+    return f"void {name}(const double *x, double *s, double *c, int m);\n"
+
+
+def inline_casadi_helpers(source: str, sincos: str) -> str:
+    """CasADi-generated C with its scalar helpers static, fmax/fmin written out, sin/cos inline
+    (see above) and exported as the function ``sincos``."""
     for name, op in (("fmax", ">"), ("fmin", "<")):
         source = source.replace(_CASADI_LIBM_MIN_MAX.format(name=name, op=op), _INLINE_MIN_MAX.format(name=name, op=op))
-    if _TRIG_CALL.search(source):
-        source = _TRIG_CALL.sub(r"=td_\1(", source)
-        source = source.replace("#include <math.h>\n", "#include <math.h>\n" + _INLINE_TRIG, 1)
+    source = _TRIG_CALL.sub(r"=td_\1(", source)
+    source = source.replace("#include <math.h>\n", "#include <math.h>\n" + _INLINE_TRIG, 1)
+    source = _before_cplusplus_end(source, _EXPORTED_SINCOS.format(name=sincos) + "\n")
     return _CASADI_HELPER.sub(r"static casadi_real \1(", source)
+
+
+def _before_cplusplus_end(source: str, text: str) -> str:
+    """``text`` inside the extern "C" block CasADi closes its files with (at the end if none)."""
+    end = source.rfind(_CPLUSPLUS_END)
+    return source + text if end < 0 else source[:end] + text + source[end:]
 
 
 # CasADi tests the argument or result pointer for NULL at each read and write (its convention:
@@ -516,11 +540,14 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
     generator.add(problem)
     generator.add(initial)
     generator.generate(str(folder) + "/")
+    sincos = f"{prefix}_problem_sincos"
     for name in (f"{prefix}_problem.c", f"{prefix}_problem.h"):
         path = folder / name
         text = path.read_text()
         if name.endswith(".c"):
-            text = unchecked_kernels(inline_casadi_helpers(text), [problem, initial])
+            text = unchecked_kernels(inline_casadi_helpers(text, sincos), [problem, initial])
+        else:
+            text = _before_cplusplus_end(text, sincos_declaration(sincos))
         path.write_text(f"/* {stamp} */\n" + text)
 
     weights = [w for level in hierarchy.levels for w in level.weights]
@@ -588,6 +615,7 @@ def emit_sources(hierarchy: Hierarchy, folder: Path, digest: str, solver: str, l
         "version": cmake_version(__version__),
         "extra_programs": EXTRA_PROGRAMS,
         "problem_inputs": PROBLEM_INPUTS,
+        "kernel_inputs": KERNEL_INPUTS,
         "initial_inputs": INITIAL_INPUTS,
         "initial_outputs": INITIAL_OUTPUTS,
         "kernel_outputs": KERNEL_OUTPUTS,

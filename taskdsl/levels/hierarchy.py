@@ -18,7 +18,9 @@ evaluates it into named arrays.
 The generated C evaluates ``kernel``, the same function with the joint angles (``KERNEL_OUTPUTS``,
 the generated C's ``PROBLEM_OUT_<NAME>``) in place of the joint safety bounds: it computes
 those from the angles itself, joint by joint, skipping the braking term of a joint far from
-its limits (:mod:`taskdsl.levels.bounds`), which straight-line code cannot skip.
+its limits (:mod:`taskdsl.levels.bounds`), which straight-line code cannot skip; and it takes
+the sin and cos of q and q_v as inputs (``KERNEL_INPUTS``), which the C computes beforehand in
+one loop that vectorizes (:func:`trig_as_inputs`).
 
 q and q_v are configurations (nq each): a continuous joint is (cos, sin) of its angle, as in
 Pinocchio (JointModelRUB*). Everything else lives in the tangent space (nv = joints): qdot_v,
@@ -114,6 +116,10 @@ KERNEL_OUTPUT_SHAPES: dict[str, tuple[str, ...]] = {
     "q_angle": ("n",),
     "q_v_angle": ("n",),
 }
+#: The ``kernel`` function's inputs: the problem's, then sin and cos of [q; q_v] entrywise (2 nq
+#: each), which the generated C computes in one vectorized loop beforehand; the kernel reads its
+#: sin and cos of configuration entries there (:func:`trig_as_inputs`).
+KERNEL_INPUTS: tuple[str, ...] = (*PROBLEM_INPUTS, "sin_q_q_v", "cos_q_q_v")
 
 
 @dataclass(frozen=True)
@@ -298,7 +304,7 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         )
 
     problem = function("problem", PROBLEM_OUTPUTS)
-    kernel = function("kernel", KERNEL_OUTPUTS)
+    kernel = trig_as_inputs(function("kernel", KERNEL_OUTPUTS))
 
     # p_out = p with the `initial` blocks replaced by their value at q = q_v = q0.
     replacements = {name: value for row in ordered for name, value in row.initial}
@@ -321,6 +327,53 @@ def lower_hierarchy(spec: Spec, robot: Robot, kinematics: SymbolicKinematics) ->
         initial,
         kernel,
         continuous,
+    )
+
+
+def trig_as_inputs(function: ca.Function) -> ca.Function:
+    """``function`` of (q, q_v, ...) with each sin and cos of an entry of q or q_v read from two
+    more inputs (``KERNEL_INPUTS``: sin and cos of [q; q_v]) instead of computed in its body.
+
+    Pinocchio's chain takes sin and cos of every revolute joint's angle deep inside straight-line
+    code, one scalar call at a time; the C computes all of them in one loop that vectorizes. The
+    function's instructions are replayed in order, the rest unchanged.
+    """
+    inputs = function.sx_in()
+    nq = inputs[0].numel()
+    sin_q_q_v, cos_q_q_v = (ca.SX.sym(name, 2 * nq) for name in KERNEL_INPUTS[len(PROBLEM_INPUTS) :])
+    read_off = {ca.OP_SIN: sin_q_q_v, ca.OP_COS: cos_q_q_v}
+    work: dict[int, ca.SX] = {}
+    entry_of: dict[int, int] = {}  # work slot -> the entry of [q; q_v] it holds
+    outputs: list[dict[int, ca.SX]] = [{} for _ in range(function.n_out())]  # nonzero -> expression
+    for k in range(function.n_instructions()):
+        op, arg, res = function.instruction_id(k), function.instruction_input(k), function.instruction_output(k)
+        if op == ca.OP_OUTPUT:
+            outputs[res[0]][res[1]] = work[arg[0]]
+            continue
+        entry_of.pop(res[0], None)
+        if op == ca.OP_INPUT:
+            work[res[0]] = inputs[arg[0]].nz[arg[1]]
+            if arg[0] < 2:
+                entry_of[res[0]] = arg[0] * nq + arg[1]
+        elif op == ca.OP_CONST:
+            work[res[0]] = ca.SX(function.instruction_constant(k))
+        elif op in read_off and arg[0] in entry_of:
+            work[res[0]] = read_off[op][entry_of[arg[0]]]
+        elif len(arg) == 1:
+            work[res[0]] = ca.SX.unary(op, work[arg[0]])
+        else:
+            work[res[0]] = ca.SX.binary(op, work[arg[0]], work[arg[1]])
+    results = [
+        ca.SX(function.sparsity_out(i), ca.vertcat(*(nonzeros[k] for k in range(function.nnz_out(i)))))
+        for i, nonzeros in enumerate(outputs)
+    ]
+    return ca.Function(
+        function.name(),
+        [*inputs, sin_q_q_v, cos_q_q_v],
+        results,
+        list(KERNEL_INPUTS),
+        function.name_out(),
+        {"cse": True},
     )
 
 

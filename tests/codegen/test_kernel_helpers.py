@@ -1,6 +1,7 @@
 """CasADi's scalar helpers in the generated kernel: static, with fmax/fmin written out inline
 and sin/cos inline (taskdsl.codegen.emit.inline_casadi_helpers), its bodies without NULL tests
-(taskdsl.codegen.emit.unchecked_kernels), and the kernel's results unchanged by either.
+(taskdsl.codegen.emit.unchecked_kernels), and the kernel's results unchanged by either; its
+sin and cos of the configurations read from inputs (taskdsl.levels.hierarchy.trig_as_inputs).
 
 Each test compiles the kernel as CasADi writes it and as taskdsl emits it, with the library's
 flags, and compares their outputs on the same inputs: bit for bit on x86-64 (where the
@@ -25,6 +26,8 @@ import pytest
 from taskdsl import pipeline
 from taskdsl.codegen.build import CFLAGS, compiler
 from taskdsl.codegen.emit import _renamed, c_prefix, inline_casadi_helpers, kernel_work_size, unchecked_kernels
+from taskdsl.levels.hierarchy import KERNEL_INPUTS
+from taskdsl.spec.load import loads_spec
 from tests.conftest import SPECS
 
 TABLE2 = SPECS / "table2_point_to_point.yaml"
@@ -47,7 +50,8 @@ class Kernel:
             check=True,
             capture_output=True,
         )
-        self._call = getattr(ctypes.CDLL(str(library)), function.name())
+        self.library = ctypes.CDLL(str(library))
+        self._call = getattr(self.library, function.name())
         self._function = function
         self._work = function.sz_w() if work is None else work
 
@@ -87,7 +91,7 @@ def assert_same_results(expected: list[np.ndarray], actual: list[np.ndarray]) ->
 def both_kernels(function: ca.Function, folder: Path, libm_trig: bool = True) -> tuple[Kernel, Kernel, str]:
     """CasADi's kernel and the emitted one (with libm's sin and cos unless ``libm_trig`` is False)."""
     source = generated(function)
-    emitted = unchecked_kernels(inline_casadi_helpers(source), [function])  # as emit_sources writes it
+    emitted = unchecked_kernels(inline_casadi_helpers(source, f"{function.name()}_sincos"), [function])  # as emitted
     work = kernel_work_size(function)
     defines = ("-DTASKDSL_LIBM_TRIG",) if libm_trig else ()
     return (
@@ -139,6 +143,23 @@ def test_inline_sin_cos_are_within_an_ulp_of_libm(tmp_path):
     assert worst == 1  # not libm's own by accident: the inline functions were compiled and called
     for a in NON_FINITE:
         assert all(np.isnan(y).all() for y in emitted_kernel([np.array([a])]))
+
+    # The exported loop (vectorized) gives each angle's scalar results, bit for bit, at every
+    # length and position in the array, libm's beyond the range among the others included.
+    sincos = emitted_kernel.library.trig_sincos
+    double_p = ctypes.POINTER(ctypes.c_double)
+    sincos.argtypes = [double_p, double_p, double_p, ctypes.c_int]
+    scalar = np.array([[y[0] for y in emitted_kernel([np.array([a])])[:2]] for a in angles])
+    order = rng.permutation(angles.size)
+    start = 0
+    for length in [*range(1, 18), 1000, 4096]:
+        chosen = order[start : start + length] if start + length <= order.size else order[:length]
+        start += length
+        x = np.ascontiguousarray(angles[chosen])
+        s, c = np.full(length, 7.0), np.full(length, 7.0)
+        sincos(*(a.ctypes.data_as(double_p) for a in (x, s, c)), length)
+        np.testing.assert_array_equal(s.view(np.uint64), scalar[chosen, 0].view(np.uint64))
+        np.testing.assert_array_equal(c.view(np.uint64), scalar[chosen, 1].view(np.uint64))
 
 
 def test_inline_min_max_give_libm_results_on_every_input(tmp_path):
@@ -237,4 +258,61 @@ def test_compile_output_kernel_has_its_helpers_inline(tmp_path):
         assert f"\nstatic casadi_real casadi_{name}(" in source, name
     assert "\ncasadi_real casadi_" not in source  # no helper left global (called out of line under -fPIC)
     assert "return fmax(" not in source and "return fmin(" not in source  # no libm call
-    assert "=sin(" not in source and "=cos(" not in source and "=td_sin(" in source and "=td_cos(" in source
+    assert "=sin(" not in source and "=cos(" not in source
+    # The kernel's sin and cos of the configurations come in from the C's one loop, exported and
+    # declared (the initial function, of q0 only, keeps its own).
+    start = source.index(f"/* {prefix}_problem:(")
+    kernel = source[start : source.index("CASADI_SYMBOL_EXPORT", start)]
+    assert "=td_sin(" not in kernel and "=td_cos(" not in kernel and "=td_sin(" in source[start:]
+    assert f"void {prefix}_problem_sincos(const double *x, double *s, double *c, int m) {{" in source
+    header = (folder / f"{prefix}_problem.h").read_text()
+    assert f"void {prefix}_problem_sincos(const double *x, double *s, double *c, int m);" in header
+    assert (
+        f"{prefix}_problem_sincos(d->angles, d->sin_q_q_v, d->cos_q_q_v, 2 * NQ);"
+        in (folder / f"{prefix}.c").read_text()
+    )
+
+
+def _instructions(function: ca.Function, ops: tuple[int, ...]) -> int:
+    return sum(function.instruction_id(k) in ops for k in range(function.n_instructions()))
+
+
+# An expression task whose sin is of an expression (stays in the kernel) and one of a joint (read off).
+TRIG_TASKS = """taskdsl: 1
+name: trig_tasks
+robot: lwr4
+tasks:
+  - {name: wave, priority: 1, type: expression, expr: "sin(2 * joint2 + 0.5) - cos(joint4)", min: -0.2, max: 0.3}
+  - {name: posture, priority: 2, type: joint_position, target: 0, gain: 1}
+"""
+
+
+@pytest.mark.parametrize(
+    ("source", "problem_trig", "kernel_trig"),
+    # Table II: sin and cos of 13 of the 14 angles; the wave: sin(2 joint2 + 0.5), its derivative
+    # cos(2 joint2 + 0.5), cos(joint4), its derivative -sin(joint4).
+    [(TABLE2, 26, 0), (TRIG_TASKS, 4, 2)],
+    ids=["table2", "expression"],
+)
+def test_kernel_reads_the_sin_and_cos_of_its_configurations_from_its_inputs(source, problem_trig, kernel_trig):
+    """hierarchy.kernel: the problem's instructions replayed with sin and cos of q and q_v entries
+    read from its sin/cos inputs, the others kept; the same results as the problem, bit for bit."""
+    spec = pipeline.load(source) if isinstance(source, Path) else loads_spec(source, "<t>")
+    robot, kinematics = pipeline.bind(spec)
+    hierarchy = pipeline.lower(spec, robot, kinematics)
+    kernel, problem = hierarchy.kernel, hierarchy.problem
+    assert kernel.name_in() == list(KERNEL_INPUTS)
+    trig = (ca.OP_SIN, ca.OP_COS)
+    assert (_instructions(problem, trig), _instructions(kernel, trig)) == (problem_trig, kernel_trig)
+    rng = np.random.default_rng(5)
+    n, defaults = hierarchy.n, hierarchy.parameters.defaults()
+    for _ in range(200):
+        q, q_v = rng.uniform(-7, 7, n), rng.uniform(-7, 7, n)
+        inputs = [q, q_v, rng.uniform(-2, 2, n), defaults]
+        angles = np.concatenate([q, q_v])
+        got = kernel(*inputs, np.sin(angles), np.cos(angles))
+        want = problem(*inputs)
+        for i, name in enumerate(kernel.name_out()):
+            if name in problem.name_out():
+                expected = np.array(want[problem.name_out().index(name)])
+                np.testing.assert_array_equal(np.array(got[i]).view(np.uint64), expected.view(np.uint64))

@@ -21,7 +21,7 @@ from taskdsl import pipeline
 from taskdsl.codegen.build import compiler
 from taskdsl.codegen.emit import OUTPUT_FIELDS, STATUS_CODES
 from taskdsl.levels import PROBLEM_OUTPUT_INDEX
-from taskdsl.levels.hierarchy import KERNEL_OUTPUTS
+from taskdsl.levels.hierarchy import KERNEL_INPUTS, KERNEL_OUTPUTS
 from taskdsl.runtime.controller import OutputLayout, _output_struct
 from taskdsl.spec.load import loads_spec
 from tests.conftest import SPECS
@@ -117,15 +117,18 @@ def test_status_codes_come_from_the_one_table(tmp_path):
 
 
 def test_generated_c_addresses_the_problem_function_by_the_python_names(tmp_path):
-    """The C's PROBLEM_OUT_<NAME> indices are the outputs' positions in the CasADi function it
-    evaluates (the hierarchy's kernel: the problem's outputs, the joint angles for the joint bounds)."""
+    """The C's PROBLEM_IN_<NAME> and PROBLEM_OUT_<NAME> indices are the positions in the CasADi
+    function it evaluates (the hierarchy's kernel: the problem's inputs and the sin and cos of the
+    configurations; the problem's outputs, the joint angles for the joint bounds)."""
     spec = loads_spec(ONE_ROW, "<t>")
     controller = pipeline.compile(spec, tmp_path / "out")
     source = (tmp_path / "out" / f"{controller.manifest['prefix']}.c").read_text()
-    enum = dict(re.findall(r"PROBLEM_OUT_(\w+) = (\d+)", source))
-    assert {name.lower(): int(i) for name, i in enum.items()} == {n.lower(): i for i, n in enumerate(KERNEL_OUTPUTS)}
+    for kind, names in (("IN", KERNEL_INPUTS), ("OUT", KERNEL_OUTPUTS)):
+        enum = dict(re.findall(rf"PROBLEM_{kind}_(\w+) = (\d+)", source))
+        assert {name.lower(): int(i) for name, i in enum.items()} == {n.lower(): i for i, n in enumerate(names)}
     robot, kinematics = pipeline.bind(spec)
     hierarchy = pipeline.lower(spec, robot, kinematics)
+    assert hierarchy.kernel.name_in() == list(KERNEL_INPUTS)
     assert [hierarchy.kernel.name_out(i) for i in range(hierarchy.kernel.n_out())] == list(KERNEL_OUTPUTS)
     assert [hierarchy.problem.name_out(i) for i in range(hierarchy.problem.n_out())] == list(PROBLEM_OUTPUT_INDEX)
     assert set(KERNEL_OUTPUTS) - {"q_angle", "q_v_angle"} == set(PROBLEM_OUTPUT_INDEX) - {"qdot_lower", "qdot_upper"}
