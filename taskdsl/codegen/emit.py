@@ -210,16 +210,17 @@ static inline double td_sin(double x) { double s, c; td_sincos(&x, &s, &c, 1); r
 static inline double td_cos(double x) { double s, c; td_sincos(&x, &s, &c, 1); return c; }
 #endif
 """
-_EXPORTED_SINCOS = """
-/* sin and cos of x[0..m) into s and c (apart from x), as the kernel computes them. */
-CASADI_SYMBOL_EXPORT void {name}(const double *x, double *s, double *c, int m) {{ td_sincos(x, s, c, m); }}
-"""
+_SINCOS_SIGNATURE = "void {name}(const double *x, double *s, double *c, int m)"
+_EXPORTED_SINCOS = (
+    "\n/* sin and cos of x[0..m) into s and c (apart from x), as the kernel computes them. */\n"
+    f"CASADI_SYMBOL_EXPORT {_SINCOS_SIGNATURE} {{{{ td_sincos(x, s, c, m); }}}}\n"
+)
 _CPLUSPLUS_END = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'
 
 
 def sincos_declaration(name: str) -> str:
     """The C declaration of the kernel file's exported sin and cos (:func:`inline_casadi_helpers`)."""
-    return f"void {name}(const double *x, double *s, double *c, int m);\n"
+    return _SINCOS_SIGNATURE.format(name=name) + ";\n"
 
 
 def inline_casadi_helpers(source: str, sincos: str) -> str:

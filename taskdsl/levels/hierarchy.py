@@ -20,7 +20,7 @@ the generated C's ``PROBLEM_OUT_<NAME>``) in place of the joint safety bounds: i
 those from the angles itself, joint by joint, skipping the braking term of a joint far from
 its limits (:mod:`taskdsl.levels.bounds`), which straight-line code cannot skip; and it takes
 the sin and cos of q and q_v as inputs (``KERNEL_INPUTS``), which the C computes beforehand in
-one loop that vectorizes (:func:`trig_as_inputs`).
+a loop that vectorizes (:func:`trig_as_inputs`).
 
 q and q_v are configurations (nq each): a continuous joint is (cos, sin) of its angle, as in
 Pinocchio (JointModelRUB*). Everything else lives in the tangent space (nv = joints): qdot_v,
@@ -117,7 +117,7 @@ KERNEL_OUTPUT_SHAPES: dict[str, tuple[str, ...]] = {
     "q_v_angle": ("n",),
 }
 #: The ``kernel`` function's inputs: the problem's, then sin and cos of [q; q_v] entrywise (2 nq
-#: each), which the generated C computes in one vectorized loop beforehand; the kernel reads its
+#: each), which the generated C computes with a vectorized loop beforehand; the kernel reads its
 #: sin and cos of configuration entries there (:func:`trig_as_inputs`).
 KERNEL_INPUTS: tuple[str, ...] = (*PROBLEM_INPUTS, "sin_q_q_v", "cos_q_q_v")
 
@@ -335,13 +335,14 @@ def trig_as_inputs(function: ca.Function) -> ca.Function:
     more inputs (``KERNEL_INPUTS``: sin and cos of [q; q_v]) instead of computed in its body.
 
     Pinocchio's chain takes sin and cos of every revolute joint's angle deep inside straight-line
-    code, one scalar call at a time; the C computes all of them in one loop that vectorizes. The
+    code, one scalar call at a time; the C computes them in a loop that vectorizes. The
     function's instructions are replayed in order, the rest unchanged.
     """
     inputs = function.sx_in()
     nq = inputs[0].numel()
     sin_q_q_v, cos_q_q_v = (ca.SX.sym(name, 2 * nq) for name in KERNEL_INPUTS[len(PROBLEM_INPUTS) :])
     read_off = {ca.OP_SIN: sin_q_q_v, ca.OP_COS: cos_q_q_v}
+    configurations = (PROBLEM_INPUTS.index("q"), PROBLEM_INPUTS.index("q_v"))  # [q; q_v], in that order
     work: dict[int, ca.SX] = {}
     entry_of: dict[int, int] = {}  # work slot -> the entry of [q; q_v] it holds
     outputs: list[dict[int, ca.SX]] = [{} for _ in range(function.n_out())]  # nonzero -> expression
@@ -353,8 +354,8 @@ def trig_as_inputs(function: ca.Function) -> ca.Function:
         entry_of.pop(res[0], None)
         if op == ca.OP_INPUT:
             work[res[0]] = inputs[arg[0]].nz[arg[1]]
-            if arg[0] < 2:
-                entry_of[res[0]] = arg[0] * nq + arg[1]
+            if arg[0] in configurations:
+                entry_of[res[0]] = configurations.index(arg[0]) * nq + arg[1]
         elif op == ca.OP_CONST:
             work[res[0]] = ca.SX(function.instruction_constant(k))
         elif op in read_off and arg[0] in entry_of:

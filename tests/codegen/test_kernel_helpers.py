@@ -132,8 +132,10 @@ def test_inline_sin_cos_are_within_an_ulp_of_libm(tmp_path):
         ]
     )
     worst = 0
-    for a in angles:
+    scalar = np.empty((angles.size, 2))  # the emitted sin and cos of each angle, one call each
+    for i, a in enumerate(angles):
         want, got = casadi_kernel([np.array([a])]), emitted_kernel([np.array([a])])
+        scalar[i] = got[0][0], got[1][0]
         apart = max(int(ulps_apart(w, g).max()) for w, g in zip(want[:2], got[:2], strict=True))
         worst = max(worst, apart)
         assert apart <= 1, (a, want, got)
@@ -149,7 +151,6 @@ def test_inline_sin_cos_are_within_an_ulp_of_libm(tmp_path):
     sincos = emitted_kernel.library.trig_sincos
     double_p = ctypes.POINTER(ctypes.c_double)
     sincos.argtypes = [double_p, double_p, double_p, ctypes.c_int]
-    scalar = np.array([[y[0] for y in emitted_kernel([np.array([a])])[:2]] for a in angles])
     order = rng.permutation(angles.size)
     start = 0
     for length in [*range(1, 18), 1000, 4096]:
@@ -267,10 +268,9 @@ def test_compile_output_kernel_has_its_helpers_inline(tmp_path):
     assert f"void {prefix}_problem_sincos(const double *x, double *s, double *c, int m) {{" in source
     header = (folder / f"{prefix}_problem.h").read_text()
     assert f"void {prefix}_problem_sincos(const double *x, double *s, double *c, int m);" in header
-    assert (
-        f"{prefix}_problem_sincos(d->angles, d->sin_q_q_v, d->cos_q_q_v, 2 * NQ);"
-        in (folder / f"{prefix}.c").read_text()
-    )
+    core = (folder / f"{prefix}.c").read_text()
+    assert f"{prefix}_problem_sincos(q, d->sin_q_q_v, d->cos_q_q_v, NQ);" in core
+    assert f"{prefix}_problem_sincos(q_v, d->sin_q_q_v + NQ, d->cos_q_q_v + NQ, NQ);" in core
 
 
 def _instructions(function: ca.Function, ops: tuple[int, ...]) -> int:
